@@ -1,0 +1,1 @@
+//! Evaluation: datasets, VOT-compatible overlap, one-pass and supervised experiments, metrics, reports.

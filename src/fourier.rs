@@ -1,0 +1,1 @@
+//! Fourier-domain machinery: cached FFT plans, windows, labels, correlation, filters, peaks.

@@ -1,0 +1,25 @@
+//! rotrack: a rotation-adaptive visual object tracker (Rout et al., WACV 2018) served over TraX.
+//!
+//! # Layout
+//! - [`trax`]: the TraX protocol — messages, regions, image references, transports, the server
+//!   state machine (generic over [`tracking::Tracker`]).
+//! - [`geometry`]: points, rectangles, the [`geometry::RotatedRect`] estimate.
+//! - [`imaging`]: decoding frames to planar `f32`, rotated and scaled patch sampling.
+//! - [`features`]: the [`features::FeatureExtractor`] trait, FHOG, grey and colour channels.
+//! - [`fourier`]: FFT plans, windows, labels, correlation, ridge-regression filters, peaks.
+//! - [`tracking`]: the tracker trait, parameters and presets, the SiamFC- and CFNet-style bases
+//!   and the D, S, R consistencies.
+//! - [`eval`]: datasets (VOT and OTB layouts), VOT-compatible overlap, experiments, metrics,
+//!   reports.
+//! - [`synth`]: deterministic synthetic sequences with exact ground truth.
+//! - [`cli`]: the `rotrack` subcommands.
+
+pub mod cli;
+pub mod eval;
+pub mod features;
+pub mod fourier;
+pub mod geometry;
+pub mod imaging;
+pub mod synth;
+pub mod tracking;
+pub mod trax;

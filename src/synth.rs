@@ -1,0 +1,1 @@
+//! Deterministic synthetic sequences: a textured target moving, rotating and scaling on texture.

@@ -1,0 +1,1 @@
+//! The TraX protocol as rotrack speaks it: messages, regions, images, transports, server.
