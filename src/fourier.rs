@@ -1,1 +1,486 @@
-//! Fourier-domain machinery: cached FFT plans, windows, labels, correlation, filters, peaks.
+//! Fourier-domain machinery: cached 2-D real FFT plans, windows, labels, correlation,
+//! ridge-regression correlation filters, response peaks with sub-cell refinement, confidences.
+//!
+//! Spectra of an `h × w` real map are stored **transposed**: `kw = w/2 + 1` rows of `h` complex
+//! values (`spec[k·h + i]` is frequency `(i, k)`), so that the column transforms run on contiguous
+//! memory. Element-wise operations do not care; only [`Fft2`] reads the layout.
+
+use std::sync::Arc;
+
+use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use rustfft::num_complex::Complex32;
+use rustfft::{Fft, FftPlanner};
+
+pub use rustfft::num_complex::Complex32 as C32;
+
+/// The smallest `m ≥ n` whose only prime factors are 2 and 3 (`n = 0` gives 1).
+pub fn smooth_size(n: usize) -> usize {
+    let mut m = n.max(1);
+    loop {
+        let mut r = m;
+        while r % 2 == 0 {
+            r /= 2;
+        }
+        while r % 3 == 0 {
+            r /= 3;
+        }
+        if r == 1 {
+            return m;
+        }
+        m += 1;
+    }
+}
+
+/// A 2-D real FFT of a fixed size with its plans and scratch, made once and reused every frame.
+pub struct Fft2 {
+    h: usize,
+    w: usize,
+    kw: usize,
+    r2c: Arc<dyn RealToComplex<f32>>,
+    c2r: Arc<dyn ComplexToReal<f32>>,
+    col_fwd: Arc<dyn Fft<f32>>,
+    col_inv: Arc<dyn Fft<f32>>,
+    row_in: Vec<f32>,
+    row_spec: Vec<Complex32>,
+    real_scratch: Vec<Complex32>,
+    col_scratch: Vec<Complex32>,
+}
+
+impl Fft2 {
+    /// Plans the transforms of an `h × w` real map (both at least 1).
+    pub fn new(h: usize, w: usize) -> Self {
+        let (h, w) = (h.max(1), w.max(1));
+        let mut rp = RealFftPlanner::<f32>::new();
+        let r2c = rp.plan_fft_forward(w);
+        let c2r = rp.plan_fft_inverse(w);
+        let mut cp = FftPlanner::<f32>::new();
+        let col_fwd = cp.plan_fft_forward(h);
+        let col_inv = cp.plan_fft_inverse(h);
+        let kw = w / 2 + 1;
+        let real_scratch_len = r2c.get_scratch_len().max(c2r.get_scratch_len());
+        let col_scratch_len = col_fwd.get_inplace_scratch_len().max(col_inv.get_inplace_scratch_len());
+        Self {
+            h,
+            w,
+            kw,
+            row_in: vec![0.0; w],
+            row_spec: vec![Complex32::default(); kw],
+            real_scratch: vec![Complex32::default(); real_scratch_len],
+            col_scratch: vec![Complex32::default(); col_scratch_len],
+            r2c,
+            c2r,
+            col_fwd,
+            col_inv,
+        }
+    }
+
+    /// Map height.
+    pub fn height(&self) -> usize {
+        self.h
+    }
+
+    /// Map width.
+    pub fn width(&self) -> usize {
+        self.w
+    }
+
+    /// Number of complex values in one spectrum (`h · (w/2 + 1)`).
+    pub fn spectrum_len(&self) -> usize {
+        self.h * self.kw
+    }
+
+    /// Forward transform of a row-major `h × w` map into a (transposed) spectrum.
+    pub fn forward(&mut self, input: &[f32], spec: &mut [Complex32]) {
+        let (h, w, kw) = (self.h, self.w, self.kw);
+        debug_assert!(input.len() >= h * w && spec.len() >= h * kw);
+        for i in 0..h {
+            self.row_in.copy_from_slice(&input[i * w..(i + 1) * w]);
+            // Lengths are right by construction, so the transform cannot fail.
+            let _ = self.r2c.process_with_scratch(&mut self.row_in, &mut self.row_spec, &mut self.real_scratch);
+            for (k, v) in self.row_spec.iter().enumerate() {
+                spec[k * h + i] = *v;
+            }
+        }
+        self.col_fwd.process_with_scratch(&mut spec[..h * kw], &mut self.col_scratch);
+    }
+
+    /// Inverse transform (normalised, so `inverse(forward(x)) = x`). `spec` is used as scratch.
+    pub fn inverse(&mut self, spec: &mut [Complex32], out: &mut [f32]) {
+        let (h, w, kw) = (self.h, self.w, self.kw);
+        debug_assert!(out.len() >= h * w && spec.len() >= h * kw);
+        self.col_inv.process_with_scratch(&mut spec[..h * kw], &mut self.col_scratch);
+        let norm = 1.0 / (h * w) as f32;
+        for i in 0..h {
+            for k in 0..kw {
+                self.row_spec[k] = spec[k * h + i];
+            }
+            // A real signal has real DC and Nyquist terms; drop the rounding residue.
+            self.row_spec[0].im = 0.0;
+            if w % 2 == 0 {
+                self.row_spec[kw - 1].im = 0.0;
+            }
+            let _ = self.c2r.process_with_scratch(&mut self.row_spec, &mut self.row_in, &mut self.real_scratch);
+            for (o, v) in out[i * w..(i + 1) * w].iter_mut().zip(&self.row_in) {
+                *o = v * norm;
+            }
+        }
+    }
+}
+
+/// Symmetric Hann window of length `n`, zero at both ends (`n ≤ 2` gives ones).
+pub fn hann(n: usize) -> Vec<f32> {
+    if n <= 2 {
+        return vec![1.0; n];
+    }
+    (0..n).map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos()) as f32).collect()
+}
+
+/// Row-major `h × w` 2-D Hann window (outer product).
+pub fn hann2(h: usize, w: usize) -> Vec<f32> {
+    let (wy, wx) = (hann(h), hann(w));
+    wy.iter().flat_map(|a| wx.iter().map(move |b| a * b)).collect()
+}
+
+/// Row-major `h × w` Gaussian label `exp(-(dy² + dx²) / (2σ²))` peaked at the origin (index 0),
+/// with wrapped (circular) distances.
+pub fn gaussian_label(h: usize, w: usize, sigma: f64) -> Vec<f32> {
+    let s2 = 2.0 * sigma.max(1e-6).powi(2);
+    let wrapd = |i: usize, n: usize| {
+        let d = i as f64;
+        if i > n / 2 { d - n as f64 } else { d }
+    };
+    let mut out = Vec::with_capacity(h * w);
+    for i in 0..h {
+        let dy = wrapd(i, h);
+        for j in 0..w {
+            let dx = wrapd(j, w);
+            out.push((-(dy * dy + dx * dx) / s2).exp() as f32);
+        }
+    }
+    out
+}
+
+/// `acc += conj(a) · b` element-wise: one channel of a multi-channel cross-correlation
+/// `r(τ) = Σ_c Σ_n a_c(n) · b_c(n + τ)` in the Fourier domain.
+pub fn add_cross(a: &[Complex32], b: &[Complex32], acc: &mut [Complex32]) {
+    for ((o, x), y) in acc.iter_mut().zip(a).zip(b) {
+        *o += x.conj() * y;
+    }
+}
+
+/// `acc += a · b` element-wise.
+pub fn add_product(a: &[Complex32], b: &[Complex32], acc: &mut [Complex32]) {
+    for ((o, x), y) in acc.iter_mut().zip(a).zip(b) {
+        *o += x * y;
+    }
+}
+
+/// A multi-channel ridge-regression correlation filter with a shared denominator (MOSSE/DSST):
+/// `H_c = conj(X_c)·Y / (Σ_c |X_c|² + λ)`, kept as a running numerator and denominator so that the
+/// rolling-average model update `model = (1−η)·model + η·new` is exact for both.
+pub struct CorrelationFilter {
+    /// Per channel numerator `conj(X_c)·Y`, each `spectrum_len` long.
+    num: Vec<Vec<Complex32>>,
+    /// Shared denominator `Σ_c |X_c|²`.
+    den: Vec<f32>,
+    /// Label spectrum.
+    label: Vec<Complex32>,
+    lambda: f32,
+    trained: bool,
+}
+
+impl CorrelationFilter {
+    /// A filter of `channels` spectra of length `fft.spectrum_len()`, trained towards `label`
+    /// (a row-major map, usually [`gaussian_label`]), with regulariser `lambda`.
+    pub fn new(fft: &mut Fft2, channels: usize, label: &[f32], lambda: f64) -> Self {
+        let n = fft.spectrum_len();
+        let mut spec = vec![Complex32::default(); n];
+        fft.forward(label, &mut spec);
+        Self {
+            num: vec![vec![Complex32::default(); n]; channels],
+            den: vec![0.0; n],
+            label: spec,
+            lambda: lambda.max(0.0) as f32,
+            trained: false,
+        }
+    }
+
+    /// True once [`train`](Self::train) has run.
+    pub fn is_trained(&self) -> bool {
+        self.trained
+    }
+
+    /// Learns from the spectra of one sample, blending with rate `eta` (the first sample replaces).
+    pub fn train(&mut self, spectra: &[Vec<Complex32>], eta: f64) {
+        let eta = if self.trained { eta.clamp(0.0, 1.0) as f32 } else { 1.0 };
+        let keep = 1.0 - eta;
+        for d in self.den.iter_mut() {
+            *d *= keep;
+        }
+        for (num, x) in self.num.iter_mut().zip(spectra) {
+            for (((n, d), xv), y) in num.iter_mut().zip(self.den.iter_mut()).zip(x).zip(&self.label) {
+                *n = *n * keep + xv.conj() * y * eta;
+                *d += eta * xv.norm_sqr();
+            }
+        }
+        self.trained = true;
+    }
+
+    /// Response spectrum of a search sample: `Σ_c H_c · Z_c`, written into `out`.
+    pub fn respond(&self, spectra: &[Vec<Complex32>], out: &mut [Complex32]) {
+        out.iter_mut().for_each(|v| *v = Complex32::default());
+        for (num, z) in self.num.iter().zip(spectra) {
+            add_product(num, z, out);
+        }
+        for (o, d) in out.iter_mut().zip(&self.den) {
+            *o /= d + self.lambda;
+        }
+    }
+}
+
+/// The peak of a row-major `h × w` response: integer position, value, and the sub-cell position from
+/// a parabola fitted per axis through the wrapped neighbours.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Peak {
+    pub row: usize,
+    pub col: usize,
+    pub value: f32,
+    /// Sub-cell row, in `row - 0.5 ..= row + 0.5`.
+    pub y: f64,
+    /// Sub-cell column.
+    pub x: f64,
+}
+
+impl Peak {
+    /// The peak as a signed circular shift `(dy, dx)` from the origin, in `[-h/2, h/2)`.
+    pub fn shift(&self, h: usize, w: usize) -> (f64, f64) {
+        let wrap = |v: f64, n: usize| {
+            let n = n as f64;
+            if v >= n / 2.0 { v - n } else { v }
+        };
+        (wrap(self.y, h), wrap(self.x, w))
+    }
+}
+
+/// Finds the maximum of a row-major `h × w` map (non-finite values are skipped) and refines it.
+pub fn find_peak(map: &[f32], h: usize, w: usize) -> Peak {
+    let mut best = (0usize, f32::NEG_INFINITY);
+    for (i, &v) in map.iter().enumerate().take(h * w) {
+        if v > best.1 {
+            best = (i, v);
+        }
+    }
+    let (row, col) = if w == 0 { (0, 0) } else { (best.0 / w, best.0 % w) };
+    let at = |i: usize, j: usize| map.get(i * w + j).copied().unwrap_or(0.0) as f64;
+    let delta = |l: f64, c: f64, r: f64| {
+        let den = l - 2.0 * c + r;
+        if den < 0.0 { (0.5 * (l - r) / den).clamp(-0.5, 0.5) } else { 0.0 }
+    };
+    let c = at(row, col);
+    let dy = if h >= 3 { delta(at((row + h - 1) % h, col), c, at((row + 1) % h, col)) } else { 0.0 };
+    let dx = if w >= 3 { delta(at(row, (col + w - 1) % w), c, at(row, (col + 1) % w)) } else { 0.0 };
+    Peak { row, col, value: best.1, y: row as f64 + dy, x: col as f64 + dx }
+}
+
+/// Peak-to-sidelobe ratio: `(peak − mean) / std` of the map outside a `(2·exclude+1)²` window
+/// around the peak (wrapped). 0 when the sidelobe is flat or empty.
+pub fn psr(map: &[f32], h: usize, w: usize, peak: &Peak, exclude: usize) -> f64 {
+    let (mut n, mut s, mut s2) = (0usize, 0f64, 0f64);
+    let cdist = |a: usize, b: usize, m: usize| {
+        let d = a.abs_diff(b);
+        d.min(m - d)
+    };
+    for i in 0..h {
+        let near_row = cdist(i, peak.row, h) <= exclude;
+        for j in 0..w {
+            if near_row && cdist(j, peak.col, w) <= exclude {
+                continue;
+            }
+            let v = map[i * w + j] as f64;
+            n += 1;
+            s += v;
+            s2 += v * v;
+        }
+    }
+    if n < 2 {
+        return 0.0;
+    }
+    let mean = s / n as f64;
+    let var = (s2 / n as f64 - mean * mean).max(0.0);
+    if var <= 1e-20 { 0.0 } else { (peak.value as f64 - mean) / var.sqrt() }
+}
+
+/// Average peak-to-correlation energy `|max − min|² / mean((r − min)²)` (0 for a flat map).
+pub fn apce(map: &[f32]) -> f64 {
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for &v in map {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if map.is_empty() || hi <= lo {
+        return 0.0;
+    }
+    let e: f64 = map.iter().map(|&v| ((v - lo) as f64).powi(2)).sum::<f64>() / map.len() as f64;
+    ((hi - lo) as f64).powi(2) / e
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Tiny deterministic generator (xorshift) for test data.
+    fn noise(n: usize, seed: u64) -> Vec<f32> {
+        let mut s = seed.max(1);
+        (0..n)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 7;
+                s ^= s << 17;
+                (s % 10_000) as f32 / 5_000.0 - 1.0
+            })
+            .collect()
+    }
+
+    #[test]
+    fn smooth_sizes_have_only_factors_two_and_three() {
+        assert_eq!(smooth_size(50), 54);
+        assert_eq!(smooth_size(64), 64);
+        assert_eq!(smooth_size(37), 48);
+        assert_eq!(smooth_size(0), 1);
+    }
+
+    #[test]
+    fn forward_inverse_round_trips() {
+        for (h, w) in [(6, 8), (9, 7), (1, 5), (12, 12)] {
+            let x = noise(h * w, 3);
+            let mut f = Fft2::new(h, w);
+            let mut spec = vec![C32::default(); f.spectrum_len()];
+            f.forward(&x, &mut spec);
+            let mut back = vec![0.0; h * w];
+            f.inverse(&mut spec, &mut back);
+            for (a, b) in x.iter().zip(&back) {
+                assert!((a - b).abs() < 1e-4, "{h}x{w}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn fft_correlation_equals_direct_circular_correlation() {
+        let (h, w, ch) = (6, 9, 2);
+        let a: Vec<Vec<f32>> = (0..ch).map(|c| noise(h * w, 10 + c as u64)).collect();
+        let b: Vec<Vec<f32>> = (0..ch).map(|c| noise(h * w, 20 + c as u64)).collect();
+        let mut f = Fft2::new(h, w);
+        let n = f.spectrum_len();
+        let mut acc = vec![C32::default(); n];
+        for c in 0..ch {
+            let (mut sa, mut sb) = (vec![C32::default(); n], vec![C32::default(); n]);
+            f.forward(&a[c], &mut sa);
+            f.forward(&b[c], &mut sb);
+            add_cross(&sa, &sb, &mut acc);
+        }
+        let mut r = vec![0.0; h * w];
+        f.inverse(&mut acc, &mut r);
+        for ty in 0..h {
+            for tx in 0..w {
+                let mut d = 0.0f64;
+                for c in 0..ch {
+                    for i in 0..h {
+                        for j in 0..w {
+                            d += a[c][i * w + j] as f64 * b[c][((i + ty) % h) * w + (j + tx) % w] as f64;
+                        }
+                    }
+                }
+                assert!((r[ty * w + tx] as f64 - d).abs() < 1e-3, "at {ty},{tx}: {} vs {d}", r[ty * w + tx]);
+            }
+        }
+    }
+
+    #[test]
+    fn filter_on_its_training_sample_peaks_at_the_label_peak() {
+        let (h, w, ch) = (16, 18, 3);
+        let mut f = Fft2::new(h, w);
+        let n = f.spectrum_len();
+        let label = gaussian_label(h, w, 1.5);
+        let mut filt = CorrelationFilter::new(&mut f, ch, &label, 1e-3);
+        let x: Vec<Vec<C32>> = (0..ch)
+            .map(|c| {
+                let mut s = vec![C32::default(); n];
+                f.forward(&noise(h * w, 40 + c as u64), &mut s);
+                s
+            })
+            .collect();
+        filt.train(&x, 0.02);
+        assert!(filt.is_trained());
+        let mut resp = vec![C32::default(); n];
+        filt.respond(&x, &mut resp);
+        let mut r = vec![0.0; h * w];
+        f.inverse(&mut resp, &mut r);
+        let p = find_peak(&r, h, w);
+        assert_eq!((p.row, p.col), (0, 0));
+        assert!(p.value > 0.5);
+        // A circularly shifted sample moves the peak by the same shift.
+        let shifted: Vec<Vec<C32>> = (0..ch)
+            .map(|c| {
+                let src = noise(h * w, 40 + c as u64);
+                let mut moved = vec![0.0; h * w];
+                for i in 0..h {
+                    for j in 0..w {
+                        moved[((i + 3) % h) * w + (j + w - 2) % w] = src[i * w + j];
+                    }
+                }
+                let mut s = vec![C32::default(); n];
+                f.forward(&moved, &mut s);
+                s
+            })
+            .collect();
+        filt.respond(&shifted, &mut resp);
+        f.inverse(&mut resp, &mut r);
+        let p = find_peak(&r, h, w);
+        let (dy, dx) = p.shift(h, w);
+        assert!((dy - 3.0).abs() < 0.3 && (dx + 2.0).abs() < 0.3, "{dy},{dx}");
+    }
+
+    #[test]
+    fn sub_cell_refinement_recovers_a_fractional_shift() {
+        let (h, w) = (20, 24);
+        let (ty, tx) = (4.3f64, -2.6f64);
+        let mut map = vec![0.0f32; h * w];
+        for i in 0..h {
+            for j in 0..w {
+                let dy = i as f64 - ty.rem_euclid(h as f64);
+                let dx = j as f64 - tx.rem_euclid(w as f64);
+                let dy = dy - (dy / h as f64).round() * h as f64;
+                let dx = dx - (dx / w as f64).round() * w as f64;
+                // A parabola-like bump (exact for the fit) with a wide Gaussian skirt.
+                map[i * w + j] = (-(dy * dy + dx * dx) / 8.0).exp() as f32;
+            }
+        }
+        let p = find_peak(&map, h, w);
+        let (dy, dx) = p.shift(h, w);
+        assert!((dy - ty).abs() < 0.1 && (dx - tx).abs() < 0.1, "{dy},{dx}");
+    }
+
+    #[test]
+    fn confidences_separate_sharp_from_flat_maps() {
+        let (h, w) = (16, 16);
+        let mut sharp = noise(h * w, 7).iter().map(|v| v * 0.05).collect::<Vec<_>>();
+        sharp[5 * w + 5] = 1.0;
+        let flat = noise(h * w, 8);
+        let ps = find_peak(&sharp, h, w);
+        let pf = find_peak(&flat, h, w);
+        assert!(psr(&sharp, h, w, &ps, 2) > 3.0 * psr(&flat, h, w, &pf, 2));
+        assert!(apce(&sharp) > 3.0 * apce(&flat));
+        assert_eq!(apce(&[1.0; 4]), 0.0);
+    }
+
+    #[test]
+    fn hann_and_label_shapes() {
+        let win = hann(5);
+        assert_eq!(win[0], 0.0);
+        assert!((win[2] - 1.0).abs() < 1e-6);
+        assert_eq!(hann2(3, 4).len(), 12);
+        let l = gaussian_label(8, 8, 1.0);
+        assert_eq!(l[0], 1.0);
+        assert!((l[1] - l[7]).abs() < 1e-7 && (l[8] - l[56]).abs() < 1e-7);
+    }
+}

@@ -1,6 +1,9 @@
 //! The tracking core: the [`Tracker`] trait, its estimate type, parameters and presets.
 
+pub mod cf;
+pub mod consistency;
 pub mod params;
+pub mod sampling;
 
 pub use params::{ParamError, Params};
 

@@ -16,37 +16,252 @@ pub enum ParamError {
 }
 
 /// Which base tracker runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Base {
     /// Fixed exemplar, cross-correlation, scale pyramid.
     Siamfc,
     /// Correlation filter with rolling-average update.
+    #[default]
     Cfnet,
 }
 
+/// Which feature channels φ uses (mirrors `features::FeatureConfig`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FeatureParams {
+    /// FHOG channels (31, Felzenszwalb variant).
+    pub fhog: bool,
+    /// One grey channel `grey/255 − 0.5`.
+    pub grey: bool,
+    /// Colour channels at cell resolution.
+    pub colour: bool,
+    /// Patch pixels per feature cell.
+    pub cell: usize,
+}
+
+impl Default for FeatureParams {
+    fn default() -> Self {
+        Self { fhog: true, grey: true, colour: true, cell: 4 }
+    }
+}
+
+/// The sampled search window and its feature grid.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WindowParams {
+    /// Search window size over target size: each side is `side + (padding − 1)·(w + h)/2`.
+    pub padding: f64,
+    /// Feature cells along the side of a square window of the same area (sets the per-frame cost).
+    pub cells: usize,
+    /// Upper bound on the feature grid along either axis (FFT size).
+    pub max_cells: usize,
+}
+
+impl Default for WindowParams {
+    fn default() -> Self {
+        Self { padding: 2.5, cells: 36, max_cells: 64 }
+    }
+}
+
+/// Correlation filter learnt by ridge regression (CFNet base).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FilterParams {
+    /// Ridge regulariser λ.
+    pub lambda: f64,
+    /// Label σ as a fraction of √(w·h) (in cells).
+    pub sigma: f64,
+    /// Rolling-average learning rate η: `model = (1−η)·model + η·new`.
+    pub learning_rate: f64,
+}
+
+impl Default for FilterParams {
+    fn default() -> Self {
+        Self { lambda: 1e-3, sigma: 0.1, learning_rate: 0.015 }
+    }
+}
+
+/// Exemplar cross-correlation (SiamFC base).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SiameseParams {
+    /// Context added to each exemplar side, as a fraction of `(w + h)/2` (SiamFC: 1.0).
+    pub context: f64,
+    /// Weight of the cosine window mixed into the normalised response (SiamFC: 0.2 … 0.176).
+    pub window_influence: f64,
+}
+
+impl Default for SiameseParams {
+    fn default() -> Self {
+        Self { context: 0.5, window_influence: 0.2 }
+    }
+}
+
+/// Scale search and scale consistency (S).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScaleParams {
+    /// Number of scales searched each frame (odd; 1 disables scale estimation).
+    pub count: usize,
+    /// Ratio between neighbouring scales.
+    pub step: f64,
+    /// Multiplier of the peaks of the non-central scales.
+    pub penalty: f64,
+    /// Damping of the scale update: `s = (1−lr)·s + lr·s·winner`.
+    pub learning_rate: f64,
+    /// S: position from the Gaussian-weighted average of all scale maps (else the winner's map).
+    pub consistency: bool,
+    /// σ of the scale fusion, in scale-index units.
+    pub sigma: f64,
+    /// Smallest allowed size relative to the initial one.
+    pub min: f64,
+    /// Largest allowed size relative to the initial one.
+    pub max: f64,
+}
+
+impl Default for ScaleParams {
+    fn default() -> Self {
+        Self {
+            count: 3,
+            step: 1.0375,
+            penalty: 0.9745,
+            learning_rate: 0.59,
+            consistency: true,
+            sigma: 0.4,
+            min: 0.2,
+            max: 5.0,
+        }
+    }
+}
+
+/// Displacement consistency (D).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DisplacementStage {
+    /// Apply D to the measured centre.
+    pub enabled: bool,
+    /// Weight of the previous motion direction (paper 0.01, authors' code 0.105).
+    pub w_angle: f64,
+    /// Weight of the previous motion length (paper 0.01, authors' code 0.202).
+    pub w_dist: f64,
+}
+
+impl Default for DisplacementStage {
+    fn default() -> Self {
+        Self { enabled: true, w_angle: 0.105, w_dist: 0.202 }
+    }
+}
+
+/// Rotation estimation (R).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotationParams {
+    /// Estimate the angle. Without R the initial angle is kept for the whole sequence.
+    pub enabled: bool,
+    /// CFNet: rotations `[−step, 0, +step]` tried each frame; SiamFC: spacing of the exemplar bank (degrees).
+    pub step_deg: f64,
+    /// SiamFC: the bank covers `−range … +range` around the initial angle (degrees, 180 = full circle).
+    pub range_deg: f64,
+    /// SiamFC: bank angles nearest the current angle evaluated each frame.
+    pub nearest: usize,
+    /// SiamFC: best angle maps around which candidates are fused.
+    pub top: usize,
+    /// SiamFC: σ of the angle-map fusion, in bank steps.
+    pub sigma: f64,
+    /// Weight of the new angle: `angle = w·winner + (1−w)·previous`.
+    pub damping: f64,
+}
+
+impl Default for RotationParams {
+    fn default() -> Self {
+        Self { enabled: true, step_deg: 8.0, range_deg: 60.0, nearest: 5, top: 3, sigma: 1.27, damping: 0.3 }
+    }
+}
+
+/// Lost-target detection.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LostParams {
+    /// Below this confidence (peak-to-sidelobe ratio) the target counts as lost: the model is frozen.
+    pub threshold: f64,
+}
+
+impl Default for LostParams {
+    fn default() -> Self {
+        Self { threshold: 4.0 }
+    }
+}
+
 /// All tracker parameters.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub struct Params {
     /// Base tracker.
     pub base: Base,
-}
-
-impl Default for Params {
-    fn default() -> Self {
-        Self { base: Base::Cfnet }
-    }
+    /// Feature channels.
+    #[serde(default)]
+    pub features: FeatureParams,
+    /// Search window and feature grid.
+    #[serde(default)]
+    pub window: WindowParams,
+    /// Correlation filter (CFNet base).
+    #[serde(default)]
+    pub filter: FilterParams,
+    /// Exemplar correlation (SiamFC base).
+    #[serde(default)]
+    pub siamese: SiameseParams,
+    /// Scale search and S.
+    #[serde(default)]
+    pub scale: ScaleParams,
+    /// D.
+    #[serde(default)]
+    pub displacement: DisplacementStage,
+    /// R.
+    #[serde(default)]
+    pub rotation: RotationParams,
+    /// Lost state.
+    #[serde(default)]
+    pub lost: LostParams,
 }
 
 /// Names of the built-in presets.
-pub const PRESETS: &[&str] = &["default"];
+pub const PRESETS: &[&str] =
+    &["default", "siamfc", "siamfc-d", "siamfc-ds", "siamfc-dsr", "cfnet", "cfnet-d", "cfnet-ds", "cfnet-dsr"];
+
+/// A paper variant: base plus which of D, S, R are on.
+fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
+    let mut p = Params { base, ..Params::default() };
+    p.displacement.enabled = d;
+    p.scale.consistency = s;
+    p.rotation.enabled = r;
+    match base {
+        Base::Siamfc => {
+            p.window.padding = 3.0;
+            p.rotation.step_deg = 10.0;
+            p.rotation.range_deg = 60.0;
+            p.lost.threshold = 0.0;
+        }
+        Base::Cfnet => {
+            p.rotation.step_deg = 8.0;
+        }
+    }
+    p
+}
 
 impl Params {
     /// The parameters of a named preset.
     pub fn preset(name: &str) -> Result<Self, ParamError> {
         match name {
             "default" => Ok(Self::default()),
+            "siamfc" => Ok(variant(Base::Siamfc, false, false, false)),
+            "siamfc-d" => Ok(variant(Base::Siamfc, true, false, false)),
+            "siamfc-ds" => Ok(variant(Base::Siamfc, true, true, false)),
+            "siamfc-dsr" => Ok(variant(Base::Siamfc, true, true, true)),
+            "cfnet" => Ok(variant(Base::Cfnet, false, false, false)),
+            "cfnet-d" => Ok(variant(Base::Cfnet, true, false, false)),
+            "cfnet-ds" => Ok(variant(Base::Cfnet, true, true, false)),
+            "cfnet-dsr" => Ok(variant(Base::Cfnet, true, true, true)),
             _ => Err(ParamError::UnknownPreset {
                 name: name.to_string(),
                 valid: PRESETS.iter().map(|s| s.to_string()).collect(),
@@ -124,6 +339,19 @@ mod tests {
         assert_eq!(p, before);
         p.set("base", "siamfc").unwrap();
         assert_eq!(p.base, Base::Siamfc);
+    }
+
+    #[test]
+    fn every_preset_exists_and_nested_keys_are_settable() {
+        for name in PRESETS {
+            assert!(Params::preset(name).is_ok(), "{name}");
+        }
+        let mut p = Params::preset("cfnet-dsr").unwrap();
+        assert!(p.keys().contains(&"rotation.step_deg".to_string()));
+        p.set("rotation.step_deg", "5").unwrap();
+        assert_eq!(p.rotation.step_deg, 5.0);
+        assert!(!Params::preset("cfnet-ds").unwrap().rotation.enabled);
+        assert!(!Params::preset("siamfc").unwrap().displacement.enabled);
     }
 
     #[test]

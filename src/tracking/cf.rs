@@ -1,0 +1,178 @@
+//! CFNet-style base: a multi-channel correlation filter learnt by ridge regression on cosine-windowed
+//! features in the target's rotated frame, updated by a rolling average, with S, D and the CFNet
+//! variant of R (the current sampling rotated by `[−ζ, 0, +ζ]` each frame).
+
+use ndarray::{Array2, ArrayView2};
+
+use super::consistency::{Displacement, DisplacementParams, fuse_maps, gaussian_weights};
+use super::params::Params;
+use super::sampling::{Sampler, check_frame, clamp_to_frame, scale_factors};
+use super::{Estimate, TrackError, Tracker};
+use crate::features::FeatureExtractor;
+use crate::fourier::{C32, CorrelationFilter, find_peak, gaussian_label, hann2, psr};
+use crate::geometry::{Point, RotatedRect, wrap_angle};
+use crate::imaging::Planar;
+
+/// Everything that depends on the target: buffers are sized once at initialisation.
+struct State {
+    sampler: Sampler,
+    window: Vec<f32>,
+    filter: CorrelationFilter,
+    spectra: Vec<Vec<C32>>,
+    resp: Vec<C32>,
+    /// One response map per (rotation, scale), rotation-major.
+    maps: Vec<Vec<f32>>,
+    fused: Array2<f32>,
+    centre: Point,
+    angle: f64,
+    scale: f64,
+    size: (f64, f64),
+    displacement: Option<Displacement>,
+}
+
+/// The CFNet-style tracker (presets `cfnet*` and `default`).
+pub struct CfTracker {
+    params: Params,
+    extractor: Option<Box<dyn FeatureExtractor>>,
+    state: Option<State>,
+}
+
+impl CfTracker {
+    /// A tracker with the given parameters and feature extractor.
+    pub fn new(params: &Params, extractor: Box<dyn FeatureExtractor>) -> Self {
+        Self { params: params.clone(), extractor: Some(extractor), state: None }
+    }
+
+    fn rotations(&self) -> Vec<f64> {
+        let r = &self.params.rotation;
+        if r.enabled && r.step_deg != 0.0 {
+            let z = r.step_deg.to_radians();
+            vec![-z, 0.0, z]
+        } else {
+            vec![0.0]
+        }
+    }
+}
+
+/// Peak-to-sidelobe exclusion half-width for a grid.
+pub(crate) fn psr_exclude(gh: usize, gw: usize) -> usize {
+    (gh.min(gw) / 8).max(1)
+}
+
+impl Tracker for CfTracker {
+    fn initialize(&mut self, frame: &Planar, target: RotatedRect) -> Result<Estimate, TrackError> {
+        check_frame(frame)?;
+        if !target.is_valid() {
+            return Err(TrackError::BadRegion(format!("{target:?}")));
+        }
+        let extractor = match (self.extractor.take(), self.state.take()) {
+            (Some(e), _) => e,
+            (None, Some(s)) => s.sampler.into_extractor(),
+            (None, None) => return Err(TrackError::Unavailable("no feature extractor".into())),
+        };
+        let p = &self.params;
+        let mut sampler = Sampler::new(extractor, target.w, target.h, &p.window);
+        let (gh, gw) = (sampler.gh, sampler.gw);
+        let window = hann2(gh, gw);
+        let target_cells = (target.w * target.h).sqrt() / sampler.cell_pixels();
+        let label = gaussian_label(gh, gw, p.filter.sigma * target_cells);
+        let channels = sampler.channels();
+        let mut filter = CorrelationFilter::new(sampler.fft(), channels, &label, p.filter.lambda);
+        let mut spectra = sampler.new_spectra();
+        let centre = Point::new(target.cx, target.cy);
+        sampler.spectra(frame, centre, target.angle, 1.0, Some(&window), &mut spectra);
+        filter.train(&spectra, 1.0);
+        let n_maps = self.rotations().len() * scale_factors(p.scale.count, p.scale.step).len();
+        let displacement = p.displacement.enabled.then(|| {
+            let mut d = Displacement::new(DisplacementParams {
+                w_angle: p.displacement.w_angle,
+                w_dist: p.displacement.w_dist,
+            });
+            d.reset(centre);
+            d
+        });
+        let resp = vec![C32::default(); spectra.first().map_or(0, |s| s.len())];
+        self.state = Some(State {
+            window,
+            filter,
+            spectra,
+            resp,
+            maps: vec![vec![0.0; gh * gw]; n_maps],
+            fused: Array2::zeros((gh, gw)),
+            centre,
+            angle: target.angle,
+            scale: 1.0,
+            size: (target.w, target.h),
+            displacement,
+            sampler,
+        });
+        Ok(Estimate { region: target, confidence: 1.0, lost: false })
+    }
+
+    fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {
+        check_frame(frame)?;
+        let rotations = self.rotations();
+        let p = &self.params;
+        let st = self.state.as_mut().ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
+        let scales = scale_factors(p.scale.count, p.scale.step);
+        let (ns, mid) = (scales.len(), scales.len() / 2);
+        let (gh, gw) = (st.sampler.gh, st.sampler.gw);
+        // Every (rotation, scale) response; the best penalised peak per rotation.
+        let mut best: Option<(usize, usize, f64)> = None;
+        for (ri, &rot) in rotations.iter().enumerate() {
+            for (si, &s) in scales.iter().enumerate() {
+                let k = ri * ns + si;
+                st.sampler.spectra(frame, st.centre, st.angle + rot, st.scale * s, Some(&st.window), &mut st.spectra);
+                st.filter.respond(&st.spectra, &mut st.resp);
+                st.sampler.response(&mut st.resp, &mut st.maps[k]);
+                let peak = find_peak(&st.maps[k], gh, gw);
+                let mut score = peak.value as f64;
+                if si != mid {
+                    score *= p.scale.penalty;
+                }
+                // Prefer the unrotated sampling on ties.
+                if best.is_none_or(|b| score > b.2 || (score == b.2 && rot == 0.0)) {
+                    best = Some((ri, si, score));
+                }
+            }
+        }
+        let Some((ri, si, _)) = best else {
+            return Err(TrackError::Unavailable("no response".into()));
+        };
+        let rotation = rotations[ri];
+        let map: &[f32] = if p.scale.consistency && ns > 1 {
+            let views: Vec<ArrayView2<f32>> = st.maps[ri * ns..(ri + 1) * ns]
+                .iter()
+                .filter_map(|m| ArrayView2::from_shape((gh, gw), m).ok())
+                .collect();
+            fuse_maps(&views, &gaussian_weights(ns, si as f64, p.scale.sigma), &mut st.fused);
+            st.fused.as_slice().unwrap_or(&st.maps[ri * ns + si])
+        } else {
+            &st.maps[ri * ns + si]
+        };
+        let peak = find_peak(map, gh, gw);
+        let confidence = psr(map, gh, gw, &peak, psr_exclude(gh, gw));
+        let lost = confidence < p.lost.threshold;
+        let (dy, dx) = peak.shift(gh, gw);
+        let (ox, oy) = st.sampler.to_frame(dy, dx, st.angle + rotation, st.scale * scales[si]);
+        let measured = Point::new(st.centre.x + ox, st.centre.y + oy);
+        let centre = match (&mut st.displacement, lost) {
+            (Some(d), false) => d.apply(measured),
+            (Some(d), true) => {
+                d.reset(measured);
+                measured
+            }
+            (None, _) => measured,
+        };
+        st.centre = clamp_to_frame(centre, frame);
+        if !lost {
+            st.angle = wrap_angle(st.angle + rotation);
+            let lr = p.scale.learning_rate;
+            st.scale = (st.scale * ((1.0 - lr) + lr * scales[si])).clamp(p.scale.min, p.scale.max);
+            st.sampler.spectra(frame, st.centre, st.angle, st.scale, Some(&st.window), &mut st.spectra);
+            st.filter.train(&st.spectra, p.filter.learning_rate);
+        }
+        let region = RotatedRect::new(st.centre.x, st.centre.y, st.size.0 * st.scale, st.size.1 * st.scale, st.angle);
+        Ok(Estimate { region, confidence, lost })
+    }
+}

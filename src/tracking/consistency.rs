@@ -1,0 +1,291 @@
+//! The paper's three consistencies as small pure pieces: D (motion direction and length smoothing),
+//! S (Gaussian fusion of scale response maps) and R (nearest rotation angles, candidate choice).
+
+use crate::geometry::{Point, wrap_angle};
+use ndarray::{Array2, ArrayView2};
+use serde::{Deserialize, Serialize};
+
+/// Weights of displacement consistency (§III-C): how much of the previous motion is kept.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DisplacementParams {
+    /// Weight of the previous motion direction θ0 (paper 0.01, authors' code 0.105).
+    pub w_angle: f64,
+    /// Weight of the previous motion length d0 (paper 0.01, authors' code 0.202).
+    pub w_dist: f64,
+}
+
+impl Default for DisplacementParams {
+    fn default() -> Self {
+        Self { w_angle: 0.105, w_dist: 0.202 }
+    }
+}
+
+/// Motions shorter than this (pixels) have no defined direction.
+const MIN_MOTION: f64 = 1e-6;
+
+/// Rolling state of displacement consistency: the last output centre and the last motion.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Displacement {
+    params: DisplacementParams,
+    centre: Option<Point>,
+    /// Last motion as (direction, length); `None` before the first motion (or after a reset).
+    motion: Option<(f64, f64)>,
+}
+
+impl Displacement {
+    pub fn new(p: DisplacementParams) -> Self {
+        Self { params: p, centre: None, motion: None }
+    }
+
+    /// Forgets the motion history and restarts from `centre`.
+    pub fn reset(&mut self, centre: Point) {
+        self.centre = Some(centre);
+        self.motion = None;
+    }
+
+    /// Given the newly measured centre, returns the consistent centre
+    /// `c3n = c2 + d1n·(cos θ1n, sin θ1n)`, `θ1n = wθ·θ0 + (1−wθ)·θ1` (circular), `d1n = wd·d0 + (1−wd)·d1`,
+    /// where `c2` is the previous output centre and `(θ0, d0)` the previous (consistent) motion.
+    /// Without history (first call after [`reset`](Self::reset)) the measurement passes through.
+    /// A zero-length measured motion keeps the previous direction; non-finite input passes through
+    /// unchanged and restarts the history there.
+    pub fn apply(&mut self, measured: Point) -> Point {
+        if !measured.x.is_finite() || !measured.y.is_finite() {
+            return measured;
+        }
+        let Some(c2) = self.centre else {
+            self.reset(measured);
+            return measured;
+        };
+        let (dx, dy) = (measured.x - c2.x, measured.y - c2.y);
+        let d1 = dx.hypot(dy);
+        let out = match self.motion {
+            None => {
+                let dir = if d1 > MIN_MOTION { dy.atan2(dx) } else { 0.0 };
+                self.motion = if d1 > MIN_MOTION { Some((dir, d1)) } else { None };
+                measured
+            }
+            Some((theta0, d0)) => {
+                let theta1 = if d1 > MIN_MOTION { dy.atan2(dx) } else { theta0 };
+                let wa = self.params.w_angle;
+                let theta = wrap_angle(theta1 + wa * wrap_angle(theta0 - theta1));
+                let d = self.params.w_dist * d0 + (1.0 - self.params.w_dist) * d1;
+                self.motion = Some((theta, d));
+                Point::new(c2.x + d * theta.cos(), c2.y + d * theta.sin())
+            }
+        };
+        self.centre = Some(out);
+        out
+    }
+}
+
+/// Gaussian weights `w_i = exp(-((i-μ)/σ)²) / (√(2π)·σ)` for `i = 0..n` (S and R fusion).
+/// A non-positive or non-finite σ gives a one-hot weight at the index nearest μ.
+pub fn gaussian_weights(n: usize, centre: f64, sigma: f64) -> Vec<f64> {
+    if !(sigma > 0.0 && sigma.is_finite()) {
+        let k = if centre.is_finite() { centre.round().clamp(0.0, n.saturating_sub(1) as f64) as usize } else { 0 };
+        return (0..n).map(|i| if i == k { 1.0 } else { 0.0 }).collect();
+    }
+    let norm = 1.0 / ((2.0 * std::f64::consts::PI).sqrt() * sigma);
+    (0..n).map(|i| (-((i as f64 - centre) / sigma).powi(2)).exp() * norm).collect()
+}
+
+/// Weighted average `out = Σ w_i·map_i / Σ w_i` of equally shaped maps. Maps whose shape differs from
+/// the first one, and non-finite or negative weights, are skipped; `out` takes the first map's shape
+/// (all zeros when nothing usable is given).
+pub fn fuse_maps(maps: &[ArrayView2<f32>], weights: &[f64], out: &mut Array2<f32>) {
+    let Some(first) = maps.first() else {
+        out.fill(0.0);
+        return;
+    };
+    if out.dim() != first.dim() {
+        *out = Array2::zeros(first.dim());
+    }
+    out.fill(0.0);
+    let mut total = 0.0;
+    for (m, &w) in maps.iter().zip(weights) {
+        if m.dim() != first.dim() || !(w.is_finite() && w > 0.0) {
+            continue;
+        }
+        total += w;
+        let w = w as f32;
+        ndarray::Zip::from(&mut *out).and(m).for_each(|o, &v| *o += w * v);
+    }
+    if total > 0.0 {
+        let inv = (1.0 / total) as f32;
+        out.mapv_inplace(|v| v * inv);
+    }
+}
+
+/// R: the indices of the `k` bank angles nearest `current` (wrap-aware), ordered by their signed
+/// angular offset from `current` (so neighbours in the result are neighbours in angle).
+pub fn nearest_angles(bank: &[f64], current: f64, k: usize) -> Vec<usize> {
+    let mut idx: Vec<(usize, f64)> = bank.iter().enumerate().map(|(i, &a)| (i, wrap_angle(a - current))).collect();
+    idx.sort_by(|a, b| a.1.abs().total_cmp(&b.1.abs()).then(a.0.cmp(&b.0)));
+    idx.truncate(k);
+    idx.sort_by(|a, b| a.1.total_cmp(&b.1));
+    idx.into_iter().map(|(i, _)| i).collect()
+}
+
+/// Displacements below this many pixels count as this many (guards `score / displacement`).
+const MIN_DISPLACEMENT: f64 = 1.0;
+
+/// R: the candidate with the highest `score / displacement` from `previous` (displacement floored at
+/// one pixel). Candidates with non-finite score or position are ignored; returns 0 when none is usable.
+pub fn pick_candidate(candidates: &[(Point, f64)], previous: Point) -> usize {
+    let mut best = (0, f64::NEG_INFINITY);
+    for (i, (p, score)) in candidates.iter().enumerate() {
+        if !(score.is_finite() && p.x.is_finite() && p.y.is_finite()) {
+            continue;
+        }
+        let d = (p.x - previous.x).hypot(p.y - previous.y).max(MIN_DISPLACEMENT);
+        let v = score / d;
+        if v > best.1 {
+            best = (i, v);
+        }
+    }
+    best.0
+}
+
+/// Circular weighted mean of two angles: `w·a + (1−w)·b` along the shorter arc.
+pub fn blend_angle(a: f64, b: f64, w: f64) -> f64 {
+    wrap_angle(b + w * wrap_angle(a - b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::array;
+    use std::f64::consts::PI;
+
+    fn near(a: Point, b: Point) -> bool {
+        (a.x - b.x).abs() < 1e-9 && (a.y - b.y).abs() < 1e-9
+    }
+
+    #[test]
+    fn first_motion_passes_through() {
+        let mut d = Displacement::new(DisplacementParams::default());
+        d.reset(Point::new(0.0, 0.0));
+        assert!(near(d.apply(Point::new(3.0, 4.0)), Point::new(3.0, 4.0)));
+    }
+
+    #[test]
+    fn apply_without_reset_starts_history() {
+        let mut d = Displacement::new(DisplacementParams::default());
+        assert!(near(d.apply(Point::new(7.0, 1.0)), Point::new(7.0, 1.0)));
+        assert!(near(d.apply(Point::new(8.0, 1.0)), Point::new(8.0, 1.0)));
+    }
+
+    #[test]
+    fn constant_motion_is_kept_and_changes_are_damped() {
+        let p = DisplacementParams { w_angle: 0.5, w_dist: 0.5 };
+        let mut d = Displacement::new(p);
+        d.reset(Point::new(0.0, 0.0));
+        d.apply(Point::new(2.0, 0.0));
+        // Same motion again: unchanged.
+        assert!(near(d.apply(Point::new(4.0, 0.0)), Point::new(4.0, 0.0)));
+        // Turn by 90° and double the length: direction halfway (45°), length 3.
+        let out = d.apply(Point::new(4.0, 4.0));
+        let want = Point::new(4.0 + 3.0 * (PI / 4.0).cos(), 3.0 * (PI / 4.0).sin());
+        assert!(near(out, want), "{out:?}");
+    }
+
+    #[test]
+    fn direction_blend_is_wrap_safe_at_pi() {
+        let p = DisplacementParams { w_angle: 0.5, w_dist: 0.0 };
+        let mut d = Displacement::new(p);
+        d.reset(Point::new(0.0, 0.0));
+        // Motion at +170°.
+        let a0 = 170f64.to_radians();
+        let c1 = Point::new(a0.cos(), a0.sin());
+        d.apply(c1);
+        // Measured motion at -170°: the mean must be 180°, not 0°.
+        let a1 = (-170f64).to_radians();
+        let out = d.apply(Point::new(c1.x + a1.cos(), c1.y + a1.sin()));
+        let dir = (out.y - c1.y).atan2(out.x - c1.x);
+        assert!(wrap_angle(dir - PI).abs() < 1e-9, "direction {}", dir.to_degrees());
+    }
+
+    #[test]
+    fn zero_motion_keeps_previous_direction_and_decays() {
+        let p = DisplacementParams { w_angle: 0.1, w_dist: 0.2 };
+        let mut d = Displacement::new(p);
+        d.reset(Point::new(0.0, 0.0));
+        d.apply(Point::new(5.0, 0.0));
+        let out = d.apply(Point::new(5.0, 0.0));
+        assert!(out.x.is_finite() && out.y.is_finite());
+        assert!(near(out, Point::new(6.0, 0.0)), "{out:?}");
+        // Still standing: the kept motion decays geometrically.
+        let out2 = d.apply(out);
+        assert!((out2.x - out.x - 0.2).abs() < 1e-9);
+    }
+
+    #[test]
+    fn zero_motion_without_history_passes_through() {
+        let mut d = Displacement::new(DisplacementParams::default());
+        d.reset(Point::new(1.0, 1.0));
+        assert!(near(d.apply(Point::new(1.0, 1.0)), Point::new(1.0, 1.0)));
+        assert!(near(d.apply(Point::new(2.0, 1.0)), Point::new(2.0, 1.0)));
+    }
+
+    #[test]
+    fn non_finite_measurement_passes_through() {
+        let mut d = Displacement::new(DisplacementParams::default());
+        d.reset(Point::new(0.0, 0.0));
+        let out = d.apply(Point::new(f64::NAN, 1.0));
+        assert!(out.x.is_nan());
+        assert!(near(d.apply(Point::new(1.0, 0.0)), Point::new(1.0, 0.0)));
+    }
+
+    #[test]
+    fn gaussian_weights_follow_the_formula() {
+        let w = gaussian_weights(3, 1.0, 0.4);
+        let norm = 1.0 / ((2.0 * PI).sqrt() * 0.4);
+        assert!((w[1] - norm).abs() < 1e-12);
+        assert!((w[0] - (-(1.0f64 / 0.4).powi(2)).exp() * norm).abs() < 1e-12);
+        assert!((w[0] - w[2]).abs() < 1e-12);
+        assert_eq!(gaussian_weights(3, 2.2, 0.0), vec![0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn fuse_maps_is_a_weighted_average() {
+        let a = array![[1.0f32, 0.0], [0.0, 0.0]];
+        let b = array![[0.0f32, 0.0], [0.0, 3.0]];
+        let mut out = Array2::zeros((1, 1));
+        fuse_maps(&[a.view(), b.view()], &[3.0, 1.0], &mut out);
+        assert_eq!(out, array![[0.75f32, 0.0], [0.0, 0.75]]);
+        let bad = Array2::<f32>::ones((3, 3));
+        fuse_maps(&[a.view(), bad.view()], &[1.0, 1.0], &mut out);
+        assert_eq!(out, a);
+    }
+
+    #[test]
+    fn nearest_angles_wrap_around_pi() {
+        let bank: Vec<f64> = (0..18).map(|k| (-180.0 + 20.0 * k as f64).to_radians()).collect();
+        // Current 175°: nearest are 180° (index 0, i.e. -180°), 160°, -160°.
+        let got = nearest_angles(&bank, 175f64.to_radians(), 3);
+        assert_eq!(got, vec![17, 0, 1]);
+        let got = nearest_angles(&bank, 0.0, 5);
+        assert_eq!(got, vec![7, 8, 9, 10, 11]);
+        assert!(nearest_angles(&bank, 0.0, 50).len() == 18);
+    }
+
+    #[test]
+    fn pick_candidate_prefers_score_per_displacement() {
+        let prev = Point::new(0.0, 0.0);
+        let c = [(Point::new(10.0, 0.0), 1.0), (Point::new(2.0, 0.0), 0.5), (Point::new(0.0, 0.0), f64::NAN)];
+        assert_eq!(pick_candidate(&c, prev), 1);
+        // Zero displacement is guarded (floored at one pixel), not infinite.
+        let c = [(Point::new(0.0, 0.0), 0.1), (Point::new(0.5, 0.0), 0.2)];
+        assert_eq!(pick_candidate(&c, prev), 1);
+        assert_eq!(pick_candidate(&[], prev), 0);
+    }
+
+    #[test]
+    fn blend_angle_takes_the_short_arc() {
+        let a = blend_angle(170f64.to_radians(), (-170f64).to_radians(), 0.5);
+        assert!(wrap_angle(a - PI).abs() < 1e-12);
+        assert!((blend_angle(0.3, 0.1, 0.3) - (0.3 * 0.3 + 0.7 * 0.1)).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,168 @@
+//! The search window shared by both bases: a fixed feature grid sampled in the target's rotated and
+//! scaled frame, its features, their Fourier spectra, and the conversion of grid shifts to frame motion.
+
+use ndarray::Array3;
+
+use super::params::WindowParams;
+use crate::features::FeatureExtractor;
+use crate::fourier::{C32, Fft2, smooth_size};
+use crate::geometry::Point;
+use crate::imaging::Planar;
+use crate::imaging::warp::{Warp, sample_into};
+
+/// Smallest feature grid side.
+const MIN_CELLS: usize = 8;
+
+/// A fixed-size sampler: patch and feature buffers, FFT plans and per-channel spectra, all reused.
+pub struct Sampler {
+    extractor: Box<dyn FeatureExtractor>,
+    cell: usize,
+    /// Feature grid height and width.
+    pub gh: usize,
+    pub gw: usize,
+    /// Frame pixels per patch pixel at relative scale 1.
+    base_scale: f64,
+    patch: Planar,
+    feat: Array3<f32>,
+    fft: Fft2,
+    real: Vec<f32>,
+}
+
+impl Sampler {
+    /// A sampler for a `w × h` target (pixels), with the search window and grid of `p`.
+    pub fn new(extractor: Box<dyn FeatureExtractor>, w: f64, h: f64, p: &WindowParams) -> Self {
+        let cell = extractor.cell_size().max(1);
+        let extra = (p.padding - 1.0).max(0.0) * (w + h) / 2.0;
+        let (ww, wh) = (w + extra, h + extra);
+        let cells = p.cells.max(MIN_CELLS) as f64;
+        let mut base_scale = (ww * wh).sqrt() / (cells * cell as f64);
+        let max_cells = p.max_cells.max(MIN_CELLS);
+        // Cap the longer side at `max_cells` (coarser cells for very elongated windows).
+        let longest = ww.max(wh) / (base_scale * cell as f64);
+        if longest > max_cells as f64 {
+            base_scale *= longest / max_cells as f64;
+        }
+        let side = |len: f64| {
+            let n = (len / (base_scale * cell as f64)).round() as usize;
+            let n = smooth_size(n.max(MIN_CELLS));
+            if n > max_cells { max_cells } else { n }
+        };
+        let (gh, gw) = (side(wh), side(ww));
+        let channels = extractor.channels();
+        Self {
+            cell,
+            gh,
+            gw,
+            base_scale,
+            patch: Planar::zeros((3, gh * cell, gw * cell)),
+            feat: Array3::zeros((channels, gh, gw)),
+            fft: Fft2::new(gh, gw),
+            real: vec![0.0; gh * gw],
+            extractor,
+        }
+    }
+
+    /// Gives the feature extractor back (to re-initialise on another target).
+    pub fn into_extractor(self) -> Box<dyn FeatureExtractor> {
+        self.extractor
+    }
+
+    /// Feature channels.
+    pub fn channels(&self) -> usize {
+        self.feat.dim().0
+    }
+
+    /// Frame pixels per feature cell at relative scale 1.
+    pub fn cell_pixels(&self) -> f64 {
+        self.base_scale * self.cell as f64
+    }
+
+    /// The FFT plans of the grid.
+    pub fn fft(&mut self) -> &mut Fft2 {
+        &mut self.fft
+    }
+
+    /// Buffers for the spectra of every channel.
+    pub fn new_spectra(&self) -> Vec<Vec<C32>> {
+        vec![vec![C32::default(); self.fft.spectrum_len()]; self.channels()]
+    }
+
+    /// Samples the window centred at `centre`, rotated by `angle` and scaled by `scale` and
+    /// extracts its features (`channels × gh × gw`).
+    pub fn features(&mut self, frame: &Planar, centre: Point, angle: f64, scale: f64) -> &Array3<f32> {
+        let fc = frame.dim().0;
+        if self.patch.dim().0 != fc {
+            self.patch = Planar::zeros((fc, self.gh * self.cell, self.gw * self.cell));
+        }
+        let warp = Warp { cx: centre.x, cy: centre.y, angle, scale: self.base_scale * scale };
+        sample_into(frame.view(), &warp, &mut self.patch);
+        self.extractor.extract(self.patch.view(), &mut self.feat);
+        &self.feat
+    }
+
+    /// Spectra of the features of a window (see [`features`](Self::features)), each channel first
+    /// multiplied by `window` (row-major `gh × gw`) when one is given.
+    pub fn spectra(
+        &mut self,
+        frame: &Planar,
+        centre: Point,
+        angle: f64,
+        scale: f64,
+        window: Option<&[f32]>,
+        out: &mut [Vec<C32>],
+    ) {
+        self.features(frame, centre, angle, scale);
+        self.transform_features(window, out);
+    }
+
+    /// Spectra of the features extracted last, optionally windowed.
+    pub fn transform_features(&mut self, window: Option<&[f32]>, out: &mut [Vec<C32>]) {
+        let n = self.gh * self.gw;
+        for (c, spec) in out.iter_mut().enumerate().take(self.feat.dim().0) {
+            let chan = self.feat.index_axis(ndarray::Axis(0), c);
+            for (dst, src) in self.real.iter_mut().zip(chan.iter()) {
+                *dst = *src;
+            }
+            if let Some(win) = window {
+                for (v, w) in self.real[..n].iter_mut().zip(win) {
+                    *v *= w;
+                }
+            }
+            self.fft.forward(&self.real, spec);
+        }
+    }
+
+    /// Inverse transform of a response spectrum into a real `gh × gw` map (the spectrum is scratch).
+    pub fn response(&mut self, spec: &mut [C32], out: &mut [f32]) {
+        self.fft.inverse(spec, out);
+    }
+
+    /// Frame displacement of a grid shift `(dy, dx)` cells in a window at `angle` and `scale`.
+    pub fn to_frame(&self, dy: f64, dx: f64, angle: f64, scale: f64) -> (f64, f64) {
+        let k = self.cell_pixels() * scale;
+        let (u, v) = (dx * k, dy * k);
+        let (s, c) = angle.sin_cos();
+        (c * u - s * v, s * u + c * v)
+    }
+}
+
+/// Keeps a centre inside the frame.
+pub fn clamp_to_frame(p: Point, frame: &Planar) -> Point {
+    let (_, h, w) = frame.dim();
+    Point::new(p.x.clamp(0.0, (w.max(1) - 1) as f64), p.y.clamp(0.0, (h.max(1) - 1) as f64))
+}
+
+/// Refuses empty frames and frames with values that cannot be sampled.
+pub fn check_frame(frame: &Planar) -> Result<(), super::TrackError> {
+    let (c, h, w) = frame.dim();
+    if c == 0 || h == 0 || w == 0 {
+        return Err(super::TrackError::BadFrame(format!("empty frame {c}×{h}×{w}")));
+    }
+    Ok(())
+}
+
+/// Scale factors `step^k` for `k = −(n−1)/2 … (n−1)/2` (`n` made odd, at least 1).
+pub fn scale_factors(count: usize, step: f64) -> Vec<f64> {
+    let half = (count.max(1) - 1) / 2;
+    (0..=2 * half).map(|k| step.powi(k as i32 - half as i32)).collect()
+}
