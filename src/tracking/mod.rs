@@ -4,9 +4,11 @@ pub mod cf;
 pub mod consistency;
 pub mod params;
 pub mod sampling;
+pub mod siamese;
 
 pub use params::{ParamError, Params};
 
+use crate::features::FeatureExtractor;
 use crate::geometry::RotatedRect;
 use crate::imaging::Planar;
 
@@ -40,8 +42,16 @@ pub trait Tracker: Send {
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError>;
 }
 
+/// Builds the tracker that `params` describe with the given feature extractor.
+pub fn build_with(params: &Params, extractor: Box<dyn FeatureExtractor>) -> Box<dyn Tracker> {
+    match params.base {
+        params::Base::Cfnet => Box::new(cf::CfTracker::new(params, extractor)),
+        params::Base::Siamfc => Box::new(siamese::SiamTracker::new(params, extractor)),
+    }
+}
+
 /// Builds the tracker that `params` describe.
 pub fn build(params: &Params) -> Result<Box<dyn Tracker>, TrackError> {
     let _ = params;
-    Err(TrackError::Unavailable("the tracking core is not built yet".into()))
+    Err(TrackError::Unavailable("the hand-crafted features are not merged yet".into()))
 }

@@ -238,8 +238,9 @@ fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
     match base {
         Base::Siamfc => {
             p.window.padding = 3.0;
+            // The full circle (the paper's bank); the authors' code uses ±60° every 10°.
             p.rotation.step_deg = 10.0;
-            p.rotation.range_deg = 60.0;
+            p.rotation.range_deg = 180.0;
             p.lost.threshold = 0.0;
         }
         Base::Cfnet => {

@@ -1,0 +1,299 @@
+//! SiamFC-style base: a fixed exemplar from the first frame cross-correlated (normalised) with the
+//! search features over a scale pyramid, with S, D and the SiamFC variant of R (an exemplar bank
+//! rotated once at initialisation; each frame the nearest angles compete, fused around the best).
+
+use ndarray::{Array2, ArrayView2, Axis};
+
+use super::consistency::{
+    Displacement, DisplacementParams, blend_angle, fuse_maps, gaussian_weights, nearest_angles, pick_candidate,
+};
+use super::params::Params;
+use super::sampling::{Sampler, check_frame, clamp_to_frame, scale_factors};
+use super::{Estimate, TrackError, Tracker};
+use crate::features::FeatureExtractor;
+use crate::fourier::{C32, add_cross, find_peak, hann2, psr};
+use crate::geometry::{Point, RotatedRect, wrap_angle};
+use crate::imaging::Planar;
+
+/// Everything that depends on the target.
+struct State {
+    sampler: Sampler,
+    /// Exemplar angles relative to the initial angle.
+    bank: Vec<f64>,
+    /// Per bank angle, per channel: spectrum of the zero-mean, unit-norm, masked exemplar.
+    exemplars: Vec<Vec<Vec<C32>>>,
+    /// Spectrum of the exemplar mask (for the local energy of the search features).
+    mask: Vec<C32>,
+    /// Cosine window centred at shift 0, row-major.
+    window: Vec<f32>,
+    /// Per scale, per channel: search spectra.
+    search: Vec<Vec<Vec<C32>>>,
+    /// Per scale: local energy of the search features under the mask.
+    energy: Vec<Vec<f32>>,
+    real: Vec<f32>,
+    resp: Vec<C32>,
+    /// Response maps, (nearest angle, scale) angle-major.
+    maps: Vec<Vec<f32>>,
+    /// Per nearest angle: its scale-fused (or winning-scale) map.
+    angle_maps: Vec<Array2<f32>>,
+    fused: Array2<f32>,
+    centre: Point,
+    base_angle: f64,
+    angle: f64,
+    scale: f64,
+    size: (f64, f64),
+    displacement: Option<Displacement>,
+}
+
+/// The SiamFC-style tracker (presets `siamfc*`).
+pub struct SiamTracker {
+    params: Params,
+    extractor: Option<Box<dyn FeatureExtractor>>,
+    state: Option<State>,
+}
+
+impl SiamTracker {
+    /// A tracker with the given parameters and feature extractor.
+    pub fn new(params: &Params, extractor: Box<dyn FeatureExtractor>) -> Self {
+        Self { params: params.clone(), extractor: Some(extractor), state: None }
+    }
+
+    fn bank(&self) -> Vec<f64> {
+        let r = &self.params.rotation;
+        if !r.enabled || r.step_deg <= 0.0 {
+            return vec![0.0];
+        }
+        let range = r.range_deg.clamp(0.0, 180.0);
+        let n = (range / r.step_deg).floor() as i64;
+        let full = range >= 180.0;
+        (-n..=n)
+            .map(|k| (k as f64 * r.step_deg).to_radians())
+            .filter(|a| !(full && *a <= -std::f64::consts::PI + 1e-9))
+            .collect()
+    }
+}
+
+/// Subtracts each channel's mean (over the whole grid, or under `mask` when given).
+fn centre_channels(feat: &mut ndarray::Array3<f32>, mask: Option<&[f32]>) {
+    for mut chan in feat.axis_iter_mut(Axis(0)) {
+        let mean = match mask {
+            Some(m) => {
+                let (s, n) = chan.iter().zip(m).fold((0f64, 0f64), |(s, n), (v, w)| (s + (v * w) as f64, n + *w as f64));
+                if n > 0.0 { (s / n) as f32 } else { 0.0 }
+            }
+            None => chan.mean().unwrap_or(0.0),
+        };
+        chan.mapv_inplace(|v| v - mean);
+    }
+}
+
+impl Tracker for SiamTracker {
+    fn initialize(&mut self, frame: &Planar, target: RotatedRect) -> Result<Estimate, TrackError> {
+        check_frame(frame)?;
+        if !target.is_valid() {
+            return Err(TrackError::BadRegion(format!("{target:?}")));
+        }
+        let extractor = match (self.extractor.take(), self.state.take()) {
+            (Some(e), _) => e,
+            (None, Some(s)) => s.sampler.into_extractor(),
+            (None, None) => return Err(TrackError::Unavailable("no feature extractor".into())),
+        };
+        let bank = self.bank();
+        let p = &self.params;
+        let mut sampler = Sampler::new(extractor, target.w, target.h, &p.window);
+        let (gh, gw) = (sampler.gh, sampler.gw);
+        let n = gh * gw;
+        // Exemplar mask: target plus context, centred in the grid.
+        let ctx = p.siamese.context.max(0.0) * (target.w + target.h) / 2.0;
+        let (mw, mh) = ((target.w + ctx) / sampler.cell_pixels(), (target.h + ctx) / sampler.cell_pixels());
+        let (cy, cx) = ((gh as f64 - 1.0) / 2.0, (gw as f64 - 1.0) / 2.0);
+        let mut mask_real = vec![0.0f32; n];
+        for i in 0..gh {
+            for j in 0..gw {
+                if (i as f64 - cy).abs() <= mh.max(1.0) / 2.0 && (j as f64 - cx).abs() <= mw.max(1.0) / 2.0 {
+                    mask_real[i * gw + j] = 1.0;
+                }
+            }
+        }
+        let centre = Point::new(target.cx, target.cy);
+        let mut real = vec![0.0f32; n];
+        let mut exemplars = Vec::with_capacity(bank.len());
+        for &beta in &bank {
+            let mut feat = sampler.features(frame, centre, target.angle + beta, 1.0).clone();
+            centre_channels(&mut feat, Some(&mask_real));
+            let norm: f64 = feat
+                .axis_iter(Axis(0))
+                .map(|c| c.iter().zip(&mask_real).map(|(v, m)| ((v * m) as f64).powi(2)).sum::<f64>())
+                .sum::<f64>()
+                .sqrt();
+            let inv = if norm > 1e-12 { (1.0 / norm) as f32 } else { 0.0 };
+            let mut spectra = sampler.new_spectra();
+            for (c, spec) in spectra.iter_mut().enumerate() {
+                for ((r, v), m) in real.iter_mut().zip(feat.index_axis(Axis(0), c).iter()).zip(&mask_real) {
+                    *r = v * m * inv;
+                }
+                sampler.fft().forward(&real, spec);
+            }
+            exemplars.push(spectra);
+        }
+        let mut mask = vec![C32::default(); sampler.fft().spectrum_len()];
+        sampler.fft().forward(&mask_real, &mut mask);
+        // Cosine window rolled so that its maximum sits at shift 0.
+        let hann = hann2(gh, gw);
+        let mut window = vec![0.0f32; n];
+        for i in 0..gh {
+            for j in 0..gw {
+                window[i * gw + j] = hann[((i + gh / 2) % gh) * gw + (j + gw / 2) % gw];
+            }
+        }
+        let ns = scale_factors(p.scale.count, p.scale.step).len();
+        let k = p.rotation.nearest.clamp(1, bank.len());
+        let displacement = p.displacement.enabled.then(|| {
+            let mut d = Displacement::new(DisplacementParams {
+                w_angle: p.displacement.w_angle,
+                w_dist: p.displacement.w_dist,
+            });
+            d.reset(centre);
+            d
+        });
+        self.state = Some(State {
+            search: (0..ns).map(|_| sampler.new_spectra()).collect(),
+            energy: vec![vec![0.0; n]; ns],
+            real,
+            resp: mask.clone(),
+            maps: vec![vec![0.0; n]; k * ns],
+            angle_maps: vec![Array2::zeros((gh, gw)); k],
+            fused: Array2::zeros((gh, gw)),
+            bank,
+            exemplars,
+            mask,
+            window,
+            centre,
+            base_angle: target.angle,
+            angle: 0.0,
+            scale: 1.0,
+            size: (target.w, target.h),
+            displacement,
+            sampler,
+        });
+        Ok(Estimate { region: target, confidence: 1.0, lost: false })
+    }
+
+    fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {
+        check_frame(frame)?;
+        let p = &self.params;
+        let st = self.state.as_mut().ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
+        let scales = scale_factors(p.scale.count, p.scale.step);
+        let (ns, mid) = (scales.len(), scales.len() / 2);
+        let (gh, gw) = (st.sampler.gh, st.sampler.gw);
+        let n = gh * gw;
+        // Search features per scale, their spectra and local energies.
+        for (si, &s) in scales.iter().enumerate() {
+            let mut feat = st.sampler.features(frame, st.centre, st.base_angle, st.scale * s).clone();
+            centre_channels(&mut feat, None);
+            st.real.iter_mut().for_each(|v| *v = 0.0);
+            for (c, spec) in st.search[si].iter_mut().enumerate() {
+                let chan = feat.index_axis(Axis(0), c);
+                let slice = chan.as_slice().unwrap_or(&[]);
+                st.sampler.fft().forward(slice, spec);
+                for (e, v) in st.real.iter_mut().zip(slice) {
+                    *e += v * v;
+                }
+            }
+            let fft = st.sampler.fft();
+            fft.forward(&st.real, &mut st.resp);
+            for (r, m) in st.resp.iter_mut().zip(&st.mask) {
+                *r = m.conj() * *r;
+            }
+            fft.inverse(&mut st.resp, &mut st.energy[si]);
+        }
+        let k = p.rotation.nearest.clamp(1, st.bank.len());
+        let nearest = nearest_angles(&st.bank, st.angle, k);
+        let wi = p.siamese.window_influence.clamp(0.0, 1.0) as f32;
+        // Per nearest angle: the winning scale and its penalised score.
+        let mut per_angle: Vec<(usize, f64)> = Vec::with_capacity(nearest.len());
+        for (ni, &b) in nearest.iter().enumerate() {
+            let mut win = (mid, f64::NEG_INFINITY);
+            for si in 0..ns {
+                st.resp.iter_mut().for_each(|v| *v = C32::default());
+                for (z, x) in st.exemplars[b].iter().zip(&st.search[si]) {
+                    add_cross(z, x, &mut st.resp);
+                }
+                let map = &mut st.maps[ni * ns + si];
+                st.sampler.response(&mut st.resp, map);
+                for ((v, e), w) in map.iter_mut().zip(&st.energy[si]).zip(&st.window) {
+                    *v = (1.0 - wi) * (*v / e.max(1e-6).sqrt()) + wi * w;
+                }
+                let mut score = find_peak(map, gh, gw).value as f64;
+                if si != mid {
+                    score *= p.scale.penalty;
+                }
+                if score > win.1 {
+                    win = (si, score);
+                }
+            }
+            let (si, _) = win;
+            let slot = &mut st.angle_maps[ni];
+            if p.scale.consistency && ns > 1 {
+                let views: Vec<ArrayView2<f32>> = st.maps[ni * ns..(ni + 1) * ns]
+                    .iter()
+                    .filter_map(|m| ArrayView2::from_shape((gh, gw), m.as_slice()).ok())
+                    .collect();
+                fuse_maps(&views, &gaussian_weights(ns, si as f64, p.scale.sigma), slot);
+            } else if let Some(dst) = slot.as_slice_mut() {
+                dst.copy_from_slice(&st.maps[ni * ns + si][..n]);
+            }
+            per_angle.push(win);
+        }
+        // R: candidates fused around the top angle maps; the best score per displacement wins.
+        let mut order: Vec<usize> = (0..nearest.len()).collect();
+        order.sort_by(|a, b| per_angle[*b].1.total_cmp(&per_angle[*a].1));
+        order.truncate(p.rotation.top.max(1));
+        let mut candidates = Vec::with_capacity(order.len());
+        let mut peaks = Vec::with_capacity(order.len());
+        for &t in &order {
+            let weights = gaussian_weights(nearest.len(), t as f64, p.rotation.sigma);
+            let views: Vec<ArrayView2<f32>> = st.angle_maps.iter().map(|m| m.view()).collect();
+            fuse_maps(&views, &weights, &mut st.fused);
+            let map = st.fused.as_slice().unwrap_or(&[]);
+            let peak = find_peak(map, gh, gw);
+            let conf = psr(map, gh, gw, &peak, super::cf::psr_exclude(gh, gw));
+            let (dy, dx) = peak.shift(gh, gw);
+            let s = st.scale * scales[per_angle[t].0];
+            let (ox, oy) = st.sampler.to_frame(dy, dx, st.base_angle, s);
+            candidates.push((Point::new(st.centre.x + ox, st.centre.y + oy), peak.value as f64));
+            peaks.push(conf);
+        }
+        let c = if candidates.len() > 1 { pick_candidate(&candidates, st.centre) } else { 0 };
+        let (Some(&t), Some(&(measured, _)), Some(&confidence)) = (order.get(c), candidates.get(c), peaks.get(c))
+        else {
+            return Err(TrackError::Unavailable("no response".into()));
+        };
+        let lost = confidence < p.lost.threshold;
+        let centre = match (&mut st.displacement, lost) {
+            (Some(d), false) => d.apply(measured),
+            (Some(d), true) => {
+                d.reset(measured);
+                measured
+            }
+            (None, _) => measured,
+        };
+        st.centre = clamp_to_frame(centre, frame);
+        if !lost {
+            if st.bank.len() > 1 {
+                st.angle = blend_angle(st.bank[nearest[t]], st.angle, p.rotation.damping);
+            }
+            let lr = p.scale.learning_rate;
+            let win = scales[per_angle[t].0];
+            st.scale = (st.scale * ((1.0 - lr) + lr * win)).clamp(p.scale.min, p.scale.max);
+        }
+        let region = RotatedRect::new(
+            st.centre.x,
+            st.centre.y,
+            st.size.0 * st.scale,
+            st.size.1 * st.scale,
+            wrap_angle(st.base_angle + st.angle),
+        );
+        Ok(Estimate { region, confidence, lost })
+    }
+}
