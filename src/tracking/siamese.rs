@@ -119,7 +119,8 @@ impl Tracker for SiamTracker {
         let mut real = vec![0.0f32; n];
         let mut exemplars = Vec::with_capacity(bank.len());
         for &beta in &bank {
-            let mut feat = sampler.features(frame, centre, target.angle + beta, 1.0).clone();
+            // Sampling at −β shows the target turned by +β in the window's axes.
+            let mut feat = sampler.features(frame, centre, target.angle - beta, 1.0).clone();
             centre_channels(&mut feat, Some(&mask_real));
             let norm: f64 = feat
                 .axis_iter(Axis(0))
