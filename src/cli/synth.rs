@@ -1,10 +1,98 @@
-//! `rotrack synth`.
+//! `rotrack synth`: writes deterministic synthetic sequences in VOT layout (one sequence, or a
+//! dataset folder with `list.txt`).
+
+use crate::synth::{FrameFormat, SynthConfig, generate};
+use anyhow::Context;
+use std::path::PathBuf;
 
 /// Arguments of `rotrack synth`.
 #[derive(Debug, clap::Args)]
-pub struct SynthArgs {}
+pub struct SynthArgs {
+    /// Output folder: the sequence folder, or with `--dataset` the dataset root.
+    pub out_dir: PathBuf,
+    /// Kind of motion (default `rotating`; with `--dataset` and no `--kind`, every kind).
+    #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(SynthConfig::KINDS))]
+    pub kind: Option<String>,
+    /// Number of frames (the motion is stretched to keep its shape).
+    #[arg(long)]
+    pub frames: Option<usize>,
+    /// Random seed of textures, clutter and noise.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Frame file format.
+    #[arg(long, value_parser = ["jpg", "png"])]
+    pub format: Option<String>,
+    /// Frame width in pixels (spatial settings are scaled with the frame size).
+    #[arg(long)]
+    pub width: Option<usize>,
+    /// Frame height in pixels.
+    #[arg(long)]
+    pub height: Option<usize>,
+    /// Render grey (1-channel) frames.
+    #[arg(long)]
+    pub grey: bool,
+    /// Additive Gaussian noise sigma (grey levels).
+    #[arg(long)]
+    pub noise: Option<f64>,
+    /// Gaussian blur sigma (pixels).
+    #[arg(long)]
+    pub blur: Option<f64>,
+    /// Write a dataset: `<out_dir>/<kind>/…` per sequence and `<out_dir>/list.txt`.
+    #[arg(long)]
+    pub dataset: bool,
+}
 
 /// Runs `rotrack synth`.
-pub fn run(_args: SynthArgs) -> anyhow::Result<i32> {
-    anyhow::bail!("'rotrack synth' is not built yet")
+pub fn run(args: SynthArgs) -> anyhow::Result<i32> {
+    let kinds: Vec<String> = match (&args.kind, args.dataset) {
+        (Some(k), _) => vec![k.clone()],
+        (None, true) => SynthConfig::KINDS.iter().map(|k| k.to_string()).collect(),
+        (None, false) => vec!["rotating".to_string()],
+    };
+    let mut written = Vec::new();
+    for kind in &kinds {
+        let mut cfg = SynthConfig::by_name(kind).with_context(|| format!("unknown synthetic kind {kind}"))?;
+        if args.width.is_some() || args.height.is_some() {
+            let (w, h) = (args.width.unwrap_or(cfg.width), args.height.unwrap_or(cfg.height));
+            cfg = cfg.resized(w, h);
+        }
+        if let Some(n) = args.frames {
+            cfg = cfg.stretched(n);
+        }
+        if let Some(s) = args.seed {
+            cfg.seed = s;
+        }
+        if let Some(f) = &args.format {
+            cfg.format = if f == "png" { FrameFormat::Png } else { FrameFormat::Jpg };
+        }
+        if let Some(n) = args.noise {
+            cfg.noise_sigma = n;
+        }
+        if let Some(b) = args.blur {
+            cfg.blur_sigma = b;
+        }
+        cfg.grey = args.grey;
+        cfg.validate()?;
+        let dir = if args.dataset { args.out_dir.join(kind) } else { args.out_dir.clone() };
+        let seq = generate(&cfg);
+        seq.write_vot(&dir).with_context(|| format!("writing {}", dir.display()))?;
+        eprintln!("wrote {} ({} frames, {}×{})", dir.display(), seq.len(), cfg.width, cfg.height);
+        written.push(kind.clone());
+    }
+    if args.dataset {
+        let list = args.out_dir.join("list.txt");
+        let mut names: Vec<String> = match std::fs::read_to_string(&list) {
+            Ok(s) => s.lines().map(str::trim).filter(|l| !l.is_empty()).map(String::from).collect(),
+            Err(_) => Vec::new(),
+        };
+        for k in written {
+            if !names.contains(&k) {
+                names.push(k);
+            }
+        }
+        let mut text = names.join("\n");
+        text.push('\n');
+        std::fs::write(&list, text).with_context(|| format!("writing {}", list.display()))?;
+    }
+    Ok(0)
 }
