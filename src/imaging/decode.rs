@@ -1,7 +1,20 @@
-//! Decoding image files (JPEG, PNG) into [`Planar`] frames.
+//! Decoding image files (JPEG, PNG, GIF) into [`Planar`] frames, with a decompression-bomb guard.
+//!
+//! Grey and grey+alpha images give 1 channel, RGB and RGBA give 3 (alpha is dropped), 16-bit
+//! samples are scaled to `0..=255` (`v / 257`). Before decoding, the header dimensions are read
+//! and images above [`MAX_SIDE`] pixels per side or [`MAX_PIXELS`] pixels in all are refused with
+//! [`DecodeError::TooLarge`]; the decoder also runs under the same limits. Empty, truncated or
+//! unrecognised data give [`DecodeError::Format`], never a panic.
 
 use super::Planar;
+use image::{DynamicImage, ImageReader, Limits};
+use std::io::Cursor;
 use std::path::Path;
+
+/// Largest accepted width or height, pixels.
+pub const MAX_SIDE: u32 = 16_384;
+/// Largest accepted pixel count (100 megapixels).
+pub const MAX_PIXELS: u64 = 100_000_000;
 
 /// Why a frame could not be decoded.
 #[derive(Debug, thiserror::Error)]
@@ -10,26 +23,132 @@ pub enum DecodeError {
     Io { path: String, source: std::io::Error },
     #[error("cannot decode image {path}: {reason}")]
     Format { path: String, reason: String },
+    #[error("image {path} is {width}×{height} pixels, above the limit ({max_side} per side, {max_pixels} in all)")]
+    TooLarge { path: String, width: u32, height: u32, max_side: u32, max_pixels: u64 },
 }
 
-/// Reads and decodes an image file.
+/// How to decode: size limits and the channel layout wanted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DecodeOptions {
+    /// Largest accepted width or height.
+    pub max_side: u32,
+    /// Largest accepted `width × height`.
+    pub max_pixels: u64,
+    /// Always return 1 grey channel (`0.299 R + 0.587 G + 0.114 B` for colour images).
+    pub grey: bool,
+}
+
+impl Default for DecodeOptions {
+    /// [`MAX_SIDE`], [`MAX_PIXELS`], native channels.
+    fn default() -> Self {
+        Self { max_side: MAX_SIDE, max_pixels: MAX_PIXELS, grey: false }
+    }
+}
+
+/// Reads and decodes an image file (native channels, default limits).
 pub fn load(path: &Path) -> Result<Planar, DecodeError> {
-    let bytes = std::fs::read(path).map_err(|source| DecodeError::Io { path: path.display().to_string(), source })?;
-    from_bytes(&bytes, &path.display().to_string())
+    load_with(path, &DecodeOptions::default())
 }
 
-/// Decodes an encoded image held in memory; `name` is used in error messages.
+/// Reads and decodes an image file into a single grey channel (default limits).
+pub fn load_grey(path: &Path) -> Result<Planar, DecodeError> {
+    load_with(path, &DecodeOptions { grey: true, ..DecodeOptions::default() })
+}
+
+/// Reads and decodes an image file with explicit options.
+pub fn load_with(path: &Path, opts: &DecodeOptions) -> Result<Planar, DecodeError> {
+    let name = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|source| DecodeError::Io { path: name.clone(), source })?;
+    decode_with(&bytes, &name, opts)
+}
+
+/// Decodes an encoded image held in memory (native channels, default limits); `name` is used in
+/// error messages.
 pub fn from_bytes(bytes: &[u8], name: &str) -> Result<Planar, DecodeError> {
-    let img = image::load_from_memory(bytes)
-        .map_err(|e| DecodeError::Format { path: name.to_string(), reason: e.to_string() })?;
-    let rgb = img.to_rgb8();
-    let (w, h) = (rgb.width() as usize, rgb.height() as usize);
-    let mut out = Planar::zeros((3, h, w));
-    for (i, px) in rgb.pixels().enumerate() {
-        let (y, x) = (i / w, i % w);
-        for c in 0..3 {
-            out[[c, y, x]] = px.0[c] as f32;
+    decode_with(bytes, name, &DecodeOptions::default())
+}
+
+/// Decodes an encoded image held in memory with explicit options.
+pub fn decode_with(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Planar, DecodeError> {
+    let fmt = |reason: String| DecodeError::Format { path: name.to_string(), reason };
+    if bytes.is_empty() {
+        return Err(fmt("empty data".into()));
+    }
+    let reader = || -> Result<ImageReader<Cursor<&[u8]>>, DecodeError> {
+        let r = ImageReader::new(Cursor::new(bytes)).with_guessed_format().map_err(|e| fmt(e.to_string()))?;
+        if r.format().is_none() {
+            return Err(fmt("unrecognised image format".into()));
+        }
+        Ok(r)
+    };
+    let (width, height) = reader()?.into_dimensions().map_err(|e| fmt(e.to_string()))?;
+    if width == 0 || height == 0 {
+        return Err(fmt(format!("empty image ({width}×{height})")));
+    }
+    if width > opts.max_side || height > opts.max_side || width as u64 * height as u64 > opts.max_pixels {
+        return Err(DecodeError::TooLarge {
+            path: name.to_string(),
+            width,
+            height,
+            max_side: opts.max_side,
+            max_pixels: opts.max_pixels,
+        });
+    }
+    let mut r = reader()?;
+    let mut limits = Limits::default();
+    limits.max_image_width = Some(opts.max_side);
+    limits.max_image_height = Some(opts.max_side);
+    // Room for the decoded image at 16 bits × 4 channels plus the decoder's own buffers.
+    limits.max_alloc = Some(opts.max_pixels.saturating_mul(16).max(1 << 26));
+    r.limits(limits);
+    let img = r.decode().map_err(|e| fmt(e.to_string()))?;
+    Ok(to_planar(&img, opts.grey))
+}
+
+/// Converts a decoded image into planar `f32` (see the module doc for the channel rules).
+pub fn to_planar(img: &DynamicImage, grey: bool) -> Planar {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    match img {
+        DynamicImage::ImageLuma8(b) => planes(b.as_raw(), 1, 1, w, h, 1.0, grey),
+        DynamicImage::ImageLumaA8(b) => planes(b.as_raw(), 2, 1, w, h, 1.0, grey),
+        DynamicImage::ImageRgb8(b) => planes(b.as_raw(), 3, 3, w, h, 1.0, grey),
+        DynamicImage::ImageRgba8(b) => planes(b.as_raw(), 4, 3, w, h, 1.0, grey),
+        DynamicImage::ImageLuma16(b) => planes(b.as_raw(), 1, 1, w, h, 1.0 / 257.0, grey),
+        DynamicImage::ImageLumaA16(b) => planes(b.as_raw(), 2, 1, w, h, 1.0 / 257.0, grey),
+        DynamicImage::ImageRgb16(b) => planes(b.as_raw(), 3, 3, w, h, 1.0 / 257.0, grey),
+        DynamicImage::ImageRgba16(b) => planes(b.as_raw(), 4, 3, w, h, 1.0 / 257.0, grey),
+        other => {
+            let rgb = other.to_rgb8();
+            planes(rgb.as_raw(), 3, 3, w, h, 1.0, grey)
         }
     }
-    Ok(out)
+}
+
+/// Splits interleaved samples (`stride` per pixel, the first `used` of them kept) into planes,
+/// multiplying by `k`; with `grey`, colour is reduced to luma.
+fn planes<T: Copy + Into<f32>>(raw: &[T], stride: usize, used: usize, w: usize, h: usize, k: f32, grey: bool) -> Planar {
+    let n = w * h;
+    let raw = &raw[..(n * stride).min(raw.len())];
+    let out_ch = if grey { 1 } else { used };
+    let mut data = vec![0f32; out_ch * n];
+    if used == 1 {
+        for (d, px) in data.iter_mut().zip(raw.chunks_exact(stride)) {
+            *d = px[0].into() * k;
+        }
+    } else if grey {
+        let (kr, kg, kb) = (0.299 * k, 0.587 * k, 0.114 * k);
+        for (d, px) in data.iter_mut().zip(raw.chunks_exact(stride)) {
+            *d = kr * px[0].into() + kg * px[1].into() + kb * px[2].into();
+        }
+    } else {
+        let (r, rest) = data.split_at_mut(n);
+        let (g, b) = rest.split_at_mut(n);
+        for (((px, r), g), b) in raw.chunks_exact(stride).zip(r).zip(g).zip(b) {
+            *r = px[0].into() * k;
+            *g = px[1].into() * k;
+            *b = px[2].into() * k;
+        }
+    }
+    // The shape always matches the buffer length, so this cannot fail; keep a safe fallback.
+    Planar::from_shape_vec((out_ch, h, w), data).unwrap_or_else(|_| Planar::zeros((out_ch, h, w)))
 }
