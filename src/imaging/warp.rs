@@ -15,35 +15,65 @@ pub struct Warp {
     pub scale: f64,
 }
 
-/// Fills `out` (shape `(channels, H, W)`, same channel count as `frame`) so that
-/// `out[c, i, j]` is `frame[c]` sampled bilinearly at
+/// Fills `out` (shape `(channels, H, W)`) so that `out[c, i, j]` is `frame[c]` sampled bilinearly at
 /// `(cx, cy) + R(angle) · ((j - (W-1)/2) · scale, (i - (H-1)/2) · scale)`,
-/// replicating the border pixels outside the frame.
+/// replicating the border pixels outside the frame. `out` normally has the frame's channel count;
+/// extra output channels repeat the frame's last channel. An empty frame or a non-finite warp gives
+/// zeros.
 pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
     let (ch, fh, fw) = frame.dim();
     let (oc, oh, ow) = out.dim();
-    debug_assert_eq!(ch, oc);
-    if fh == 0 || fw == 0 {
-        out.fill(0.0);
+    let finite = [warp.cx, warp.cy, warp.angle, warp.scale].iter().all(|v| v.is_finite());
+    if !out.is_standard_layout() {
+        *out = Planar::zeros((oc, oh, ow));
+    }
+    let Some(dst) = out.as_slice_mut() else { return };
+    if dst.is_empty() {
         return;
     }
+    if ch == 0 || fh == 0 || fw == 0 || !finite {
+        dst.fill(0.0);
+        return;
+    }
+    let frame = frame.as_standard_layout();
+    let Some(src) = frame.as_slice() else { return };
+    let (fplane, oplane) = (fh * fw, oh * ow);
     let (s, c) = warp.angle.sin_cos();
     let (ox, oy) = ((ow as f64 - 1.0) / 2.0, (oh as f64 - 1.0) / 2.0);
     let (maxx, maxy) = ((fw - 1) as f64, (fh - 1) as f64);
+    // Frame displacement per output column.
+    let (dxj, dyj) = (c * warp.scale, s * warp.scale);
+    let used = oc.min(ch);
     for i in 0..oh {
+        let v = (i as f64 - oy) * warp.scale;
+        let u0 = -ox * warp.scale;
+        // Frame coordinates of column 0 of this row; column j adds j·(dxj, dyj).
+        let (x_row, y_row) = (warp.cx + c * u0 - s * v, warp.cy + s * u0 + c * v);
         for j in 0..ow {
-            let u = (j as f64 - ox) * warp.scale;
-            let v = (i as f64 - oy) * warp.scale;
-            let x = (warp.cx + c * u - s * v).clamp(0.0, maxx);
-            let y = (warp.cy + s * u + c * v).clamp(0.0, maxy);
-            let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-            let (x1, y1) = ((x0 + 1).min(fw - 1), (y0 + 1).min(fh - 1));
+            let x = (x_row + j as f64 * dxj).clamp(0.0, maxx);
+            let y = (y_row + j as f64 * dyj).clamp(0.0, maxy);
+            let (x0, y0) = (x as usize, y as usize);
             let (ax, ay) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
-            for k in 0..oc.min(ch) {
-                let top = frame[[k, y0, x0]] * (1.0 - ax) + frame[[k, y0, x1]] * ax;
-                let bot = frame[[k, y1, x0]] * (1.0 - ax) + frame[[k, y1, x1]] * ax;
-                out[[k, i, j]] = top * (1.0 - ay) + bot * ay;
+            // Offsets of the right and lower neighbours (0 on the last column / row: replicate).
+            let step_x = usize::from(x0 + 1 < fw);
+            let step_y = if y0 + 1 < fh { fw } else { 0 };
+            let base = y0 * fw + x0;
+            let o = i * ow + j;
+            for k in 0..used {
+                let p = &src[k * fplane..(k + 1) * fplane];
+                let (a, b) = (p[base], p[base + step_x]);
+                let (cc, d) = (p[base + step_y], p[base + step_y + step_x]);
+                let top = a + ax * (b - a);
+                let bot = cc + ax * (d - cc);
+                dst[k * oplane + o] = top + ay * (bot - top);
             }
+        }
+    }
+    if oc > used {
+        let (filled, rest) = dst.split_at_mut(used * oplane);
+        let last = &filled[(used - 1) * oplane..];
+        for plane in rest.chunks_exact_mut(oplane) {
+            plane.copy_from_slice(last);
         }
     }
 }
