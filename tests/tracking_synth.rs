@@ -5,68 +5,13 @@ use ndarray::{Array3, ArrayView3};
 use rotrack::features::FeatureExtractor;
 use rotrack::geometry::{Point, RotatedRect, wrap_angle};
 use rotrack::imaging::Planar;
+use rotrack::synth::{SynthConfig, generate};
 use rotrack::tracking::{Params, build_with};
 
-/// Value noise: a hashed lattice, bilinearly interpolated, summed over three octaves.
-fn noise(x: f64, y: f64, seed: u64) -> f64 {
-    let hash = |i: i64, j: i64, o: u64| {
-        let mut h = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
-        h ^= seed.wrapping_add(o).wrapping_mul(0x1656_67B1_9E37_79F9);
-        h ^= h >> 29;
-        h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        h ^= h >> 32;
-        (h % 1000) as f64 / 1000.0
-    };
-    let mut total = 0.0;
-    for (o, period) in [(0u64, 16.0), (1, 7.0), (2, 3.0)] {
-        let (u, v) = (x / period, y / period);
-        let (i, j) = (u.floor() as i64, v.floor() as i64);
-        let (fu, fv) = (u - i as f64, v - j as f64);
-        let top = hash(i, j, o) * (1.0 - fu) + hash(i + 1, j, o) * fu;
-        let bot = hash(i, j + 1, o) * (1.0 - fu) + hash(i + 1, j + 1, o) * fu;
-        total += (top * (1.0 - fv) + bot * fv) / (1.0 + o as f64);
-    }
-    total / 1.83
-}
-
-/// A textured target (its own texture, a dark border) moving, rotating and scaling over a
-/// textured background. Returns the frames and the truth.
-fn sequence(frames: usize, spin_deg: f64, scale_end: f64) -> Vec<(Planar, RotatedRect)> {
-    let (fw, fh) = (240usize, 200usize);
-    (0..frames)
-        .map(|t| {
-            let f = t as f64;
-            let s = 1.0 + (scale_end - 1.0) * f / (frames - 1) as f64;
-            let truth = RotatedRect::new(
-                100.0 + 40.0 * (f / 40.0).sin(),
-                100.0 + 25.0 * (f / 55.0).sin(),
-                56.0 * s,
-                34.0 * s,
-                (20.0 + spin_deg * f).to_radians(),
-            );
-            let (sn, cs) = truth.angle.sin_cos();
-            let mut img = Array3::<f32>::zeros((3, fh, fw));
-            for i in 0..fh {
-                for j in 0..fw {
-                    let (dx, dy) = (j as f64 - truth.cx, i as f64 - truth.cy);
-                    let (u, v) = ((cs * dx + sn * dy) / s, (-sn * dx + cs * dy) / s);
-                    let (hw, hh) = (28.0, 17.0);
-                    let rgb = if u.abs() <= hw && v.abs() <= hh {
-                        let edge = (hw - u.abs()).min(hh - v.abs()) < 2.5;
-                        let n = noise(u * 1.3 + 500.0, v * 1.3 + 500.0, 7);
-                        if edge { [30.0, 30.0, 40.0] } else { [60.0 + 190.0 * n, 200.0 - 120.0 * n, 90.0] }
-                    } else {
-                        let n = noise(j as f64, i as f64, 1);
-                        [90.0 + 100.0 * n, 100.0 + 90.0 * n, 110.0 + 80.0 * n]
-                    };
-                    for c in 0..3 {
-                        img[[c, i, j]] = rgb[c] as f32;
-                    }
-                }
-            }
-            (img, truth)
-        })
-        .collect()
+/// Frames and truth of a synthetic sequence.
+fn sequence(cfg: &SynthConfig) -> Vec<(Planar, RotatedRect)> {
+    let seq = generate(cfg);
+    (0..seq.len()).map(|t| (seq.frame(t), seq.truth(t))).collect()
 }
 
 /// Test-only features: per cell the mean grey and four unsigned gradient-orientation bins.
@@ -160,7 +105,8 @@ fn rotated_rectangle_iou_is_exact() {
 struct Score {
     iou: f64,
     angle_err_deg: f64,
-    final_size_ratio: f64,
+    /// Estimated over true size (geometric mean of the sides), per frame.
+    size_ratio: Vec<f64>,
 }
 
 fn run(preset: &str, seq: &[(Planar, RotatedRect)]) -> Score {
@@ -168,25 +114,29 @@ fn run(preset: &str, seq: &[(Planar, RotatedRect)]) -> Score {
     let mut tracker = build_with(&params, Box::new(GreyHog { cell: 4 }));
     tracker.initialize(&seq[0].0, seq[0].1).unwrap();
     let (mut ious, mut angs) = (0.0, 0.0);
-    let mut last = seq[0].1;
+    let mut size_ratio = vec![1.0];
     for (frame, truth) in &seq[1..] {
         let e = tracker.update(frame).unwrap();
         ious += iou(&e.region, truth);
         // Rectangles are symmetric under a half turn.
         let d = wrap_angle(e.region.angle - truth.angle).abs();
         angs += d.min(std::f64::consts::PI - d).to_degrees();
-        last = e.region;
+        if std::env::var("TRACE").is_ok() {
+            eprintln!("{:.1} {:.1} {:.3}", truth.angle.to_degrees(), e.region.angle.to_degrees(), e.confidence);
+        }
+        size_ratio.push((e.region.w * e.region.h / (truth.w * truth.h)).sqrt());
     }
     let n = (seq.len() - 1) as f64;
-    let truth = seq[seq.len() - 1].1;
-    let s = Score { iou: ious / n, angle_err_deg: angs / n, final_size_ratio: (last.w * last.h / (truth.w * truth.h)).sqrt() };
-    eprintln!("{preset}: mean IoU {:.3}, angle error {:.2}°, final size ratio {:.3}", s.iou, s.angle_err_deg, s.final_size_ratio);
+    let s = Score { iou: ious / n, angle_err_deg: angs / n, size_ratio };
+    let worst = s.size_ratio.iter().map(|r| (r - 1.0).abs()).fold(0.0, f64::max);
+    eprintln!("{preset}: mean IoU {:.3}, angle error {:.2}°, worst size error {:.3}", s.iou, s.angle_err_deg, worst);
     s
 }
 
 #[test]
 fn rotation_presets_follow_a_spinning_target_and_beat_their_base() {
-    let seq = sequence(110, 2.0, 1.0);
+    let seq = sequence(&SynthConfig::rotating());
+    assert!(seq.len() >= 100);
     for (dsr, ds) in [("cfnet-dsr", "cfnet-ds"), ("siamfc-dsr", "siamfc-ds")] {
         let r = run(dsr, &seq);
         let b = run(ds, &seq);
@@ -198,10 +148,17 @@ fn rotation_presets_follow_a_spinning_target_and_beat_their_base() {
 
 #[test]
 fn scale_change_is_followed() {
-    let seq = sequence(100, 0.0, 1.3);
-    for preset in ["cfnet-ds", "cfnet-dsr", "siamfc-ds"] {
+    let cfg = SynthConfig::scaling();
+    let seq = sequence(&cfg);
+    // Frames where the true scale is largest and smallest (1.3 and 0.7).
+    let peak = (0..seq.len()).max_by(|a, b| seq[*a].1.w.total_cmp(&seq[*b].1.w)).unwrap();
+    let trough = (0..seq.len()).min_by(|a, b| seq[*a].1.w.total_cmp(&seq[*b].1.w)).unwrap();
+    for preset in ["cfnet-ds", "cfnet-dsr", "siamfc-ds", "siamfc-dsr"] {
         let s = run(preset, &seq);
         assert!(s.iou >= 0.6, "{preset}: mean IoU {}", s.iou);
-        assert!((s.final_size_ratio - 1.0).abs() < 0.1, "{preset}: final size ratio {}", s.final_size_ratio);
+        for t in [peak, trough, seq.len() - 1] {
+            let r = s.size_ratio[t];
+            assert!((r - 1.0).abs() < 0.1, "{preset}: size ratio {r} at frame {t}");
+        }
     }
 }

@@ -241,6 +241,8 @@ fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
             // The full circle (the paper's bank); the authors' code uses ±60° every 10°.
             p.rotation.step_deg = 10.0;
             p.rotation.range_deg = 180.0;
+            // The code's 0.3 lags 2·0.7/0.3 ≈ 4.7° behind a target turning 2°/frame; 0.5 lags 2°.
+            p.rotation.damping = 0.5;
             p.lost.threshold = 0.0;
         }
         Base::Cfnet => {

@@ -87,6 +87,27 @@ fn centre_channels(feat: &mut ndarray::Array3<f32>, mask: Option<&[f32]>) {
     }
 }
 
+/// The winning bank angle refined between its neighbours by a parabola through their scores
+/// (`nearest` is ordered by angle; the ends keep the bank angle).
+fn refine_angle(bank: &[f64], nearest: &[usize], per_angle: &[(usize, f64)], t: usize) -> f64 {
+    let angle = bank[nearest[t]];
+    if t == 0 || t + 1 >= nearest.len() {
+        return angle;
+    }
+    let (l, c, r) = (per_angle[t - 1].1, per_angle[t].1, per_angle[t + 1].1);
+    let den = l - 2.0 * c + r;
+    if !(den < 0.0) {
+        return angle;
+    }
+    let delta = (0.5 * (l - r) / den).clamp(-0.5, 0.5);
+    let step = if delta >= 0.0 {
+        wrap_angle(bank[nearest[t + 1]] - angle)
+    } else {
+        wrap_angle(angle - bank[nearest[t - 1]])
+    };
+    wrap_angle(angle + delta * step)
+}
+
 impl Tracker for SiamTracker {
     fn initialize(&mut self, frame: &Planar, target: RotatedRect) -> Result<Estimate, TrackError> {
         check_frame(frame)?;
@@ -282,7 +303,12 @@ impl Tracker for SiamTracker {
         st.centre = clamp_to_frame(centre, frame);
         if !lost {
             if st.bank.len() > 1 {
-                st.angle = blend_angle(st.bank[nearest[t]], st.angle, p.rotation.damping);
+                // The angle follows the best-scoring angle map (refined); the paper takes the angle of
+                // the candidate chosen by score/displacement, which locks onto a neighbour bin when the
+                // candidates' positions differ by a pixel or two.
+                let best = order.first().copied().unwrap_or(t);
+                let winner = refine_angle(&st.bank, &nearest, &per_angle, best);
+                st.angle = blend_angle(winner, st.angle, p.rotation.damping);
             }
             let lr = p.scale.learning_rate;
             let win = scales[per_angle[t].0];
