@@ -667,7 +667,7 @@ fn bilinear3(tex: &Planar, w: usize, h: usize, x: f64, y: f64) -> [f32; 3] {
     out
 }
 
-/// The target texture: a random base colour, colour blobs, three sharp stripes, an off-centre
+/// The target texture: a random base colour, 18 colour blobs, four sharp stripes, an off-centre
 /// disc in the top-left quadrant and fine texel noise. Never symmetric under rotation.
 fn target_texture(target_w: f64, target_h: f64, rng: &mut SplitMix64) -> Planar {
     let tw = (target_w * TEXELS_PER_PIXEL).ceil().max(1.0) as usize;
@@ -675,16 +675,16 @@ fn target_texture(target_w: f64, target_h: f64, rng: &mut SplitMix64) -> Planar 
     let (fw, fh) = (tw as f64, th as f64);
     let m = fw.min(fh);
     let base = rng.colour(60.0, 200.0);
-    let blobs: Vec<([f64; 2], f64, [f64; 3])> = (0..12)
+    let blobs: Vec<([f64; 2], f64, [f64; 3])> = (0..18)
         .map(|_| {
             let c = [rng.uniform() * fw, rng.uniform() * fh];
-            let sigma = (0.08 + 0.17 * rng.uniform()) * m;
-            let col = [rng.range(-90.0, 90.0), rng.range(-90.0, 90.0), rng.range(-90.0, 90.0)];
+            let sigma = (0.05 + 0.11 * rng.uniform()) * m;
+            let col = [rng.range(-110.0, 110.0), rng.range(-110.0, 110.0), rng.range(-110.0, 110.0)];
             (c, sigma, col)
         })
         .collect();
     // Stripes: a line through a random point with a random direction and half-width.
-    let stripes: Vec<([f64; 2], [f64; 2], f64, [f64; 3])> = (0..3)
+    let stripes: Vec<([f64; 2], [f64; 2], f64, [f64; 3])> = (0..4)
         .map(|_| {
             let p = [rng.range(0.2, 0.8) * fw, rng.range(0.2, 0.8) * fh];
             let a = rng.uniform() * PI;
