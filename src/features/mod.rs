@@ -1,4 +1,12 @@
 //! Feature maps φ: the [`FeatureExtractor`] trait and the hand-crafted extractors behind it.
+//!
+//! - [`fhog::Fhog`]: 31 FHOG channels;
+//! - [`colour::Grey`]: 1 grey channel, [`colour::Lab`]: 3 CIE Lab channels;
+//! - [`HandCrafted`]: the configured concatenation of those (FHOG, then grey, then Lab), the
+//!   default φ of the trackers.
+
+pub mod colour;
+pub mod fhog;
 
 use ndarray::{Array3, ArrayView3};
 
@@ -11,4 +19,113 @@ pub trait FeatureExtractor: Send {
     /// Extracts the features of `patch` (shape `(C, H, W)`, values `0..=255`, H and W multiples of
     /// the cell size) into `out`, whose shape must be `(channels, H/cell, W/cell)`.
     fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>);
+}
+
+/// Reallocates `out` when its shape or memory layout is not the standard `dim` layout.
+pub(crate) fn ensure_shape(out: &mut Array3<f32>, dim: (usize, usize, usize)) {
+    if out.dim() != dim || !out.is_standard_layout() {
+        *out = Array3::zeros(dim);
+    }
+}
+
+/// Which hand-crafted channels to compute, and the cell size.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FeatureConfig {
+    /// 31 FHOG channels.
+    pub fhog: bool,
+    /// 1 grey channel (`mean gray/255 − 0.5`).
+    pub grey: bool,
+    /// 3 CIE Lab channels.
+    pub colour: bool,
+    /// Pixels per cell along each axis.
+    pub cell: usize,
+}
+
+impl Default for FeatureConfig {
+    /// FHOG + grey + colour (35 channels), cell 4.
+    fn default() -> Self {
+        Self { fhog: true, grey: true, colour: true, cell: 4 }
+    }
+}
+
+/// Why a feature configuration was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum FeatureError {
+    #[error("feature cell size {0} is outside 1..=32")]
+    Cell(usize),
+    #[error("no feature channel is enabled (fhog, grey and colour are all false)")]
+    NoChannels,
+}
+
+impl FeatureConfig {
+    /// Total channel count of this configuration.
+    pub fn channels(&self) -> usize {
+        31 * usize::from(self.fhog) + usize::from(self.grey) + 3 * usize::from(self.colour)
+    }
+}
+
+/// FHOG, grey and Lab channels concatenated in that order (each only when enabled).
+#[derive(Debug, Clone)]
+pub struct HandCrafted {
+    cfg: FeatureConfig,
+    fhog: fhog::Fhog,
+    grey: colour::Grey,
+    lab: colour::Lab,
+}
+
+impl HandCrafted {
+    /// Builds the extractor; refuses a cell outside `1..=32` or a configuration with no channel.
+    pub fn new(cfg: &FeatureConfig) -> Result<Self, FeatureError> {
+        if !(1..=32).contains(&cfg.cell) {
+            return Err(FeatureError::Cell(cfg.cell));
+        }
+        if cfg.channels() == 0 {
+            return Err(FeatureError::NoChannels);
+        }
+        Ok(Self {
+            cfg: cfg.clone(),
+            fhog: fhog::Fhog::new(cfg.cell),
+            grey: colour::Grey::new(cfg.cell),
+            lab: colour::Lab::new(cfg.cell),
+        })
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &FeatureConfig {
+        &self.cfg
+    }
+}
+
+impl FeatureExtractor for HandCrafted {
+    fn channels(&self) -> usize {
+        self.cfg.channels()
+    }
+
+    fn cell_size(&self) -> usize {
+        self.cfg.cell
+    }
+
+    /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated. Allocates
+    /// nothing once the scratch buffers have grown to the patch size.
+    fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>) {
+        let cell = self.cfg.cell;
+        let (ncy, ncx) = (patch.dim().1 / cell, patch.dim().2 / cell);
+        ensure_shape(out, (self.channels(), ncy, ncx));
+        let n = ncy * ncx;
+        let Some(mut rest) = out.as_slice_mut() else { return };
+        if self.cfg.fhog {
+            let (head, tail) = rest.split_at_mut(fhog::FHOG_CHANNELS * n);
+            self.fhog.extract_slice(patch, head);
+            rest = tail;
+        }
+        if self.cfg.grey {
+            let (head, tail) = rest.split_at_mut(n);
+            self.grey.extract_slice(patch, head);
+            rest = tail;
+        }
+        if self.cfg.colour {
+            self.lab.extract_slice(patch, rest);
+        }
+    }
 }

@@ -1,0 +1,173 @@
+//! Cell-resolution intensity and colour channels: grey (`mean gray/255 − 0.5`) and CIE Lab.
+//!
+//! Both average the patch over each `cell × cell` block first (pixels past the last whole cell
+//! are ignored), so their cost is one pass over the patch. Grey of a colour patch is the luma
+//! `0.299 R + 0.587 G + 0.114 B`. Lab converts the cell's mean sRGB colour (D65 white) and
+//! reports `L/100 − 0.5`, `a/200`, `b/200` (each roughly in `[−0.5, 0.5]`); a grey patch gives
+//! `a = b = 0`.
+
+use super::FeatureExtractor;
+use ndarray::{Array3, ArrayView3};
+
+/// Averages each channel of `patch` over `cell × cell` blocks into `means` (`ch × ncy × ncx`,
+/// channel-major).
+fn cell_means(src: &[f32], ch: usize, h: usize, w: usize, cell: usize, means: &mut Vec<f32>) {
+    let (ncy, ncx) = (h / cell, w / cell);
+    means.clear();
+    means.resize(ch * ncy * ncx, 0.0);
+    let inv = 1.0 / (cell * cell) as f32;
+    for k in 0..ch {
+        let plane = &src[k * h * w..(k + 1) * h * w];
+        let dst = &mut means[k * ncy * ncx..(k + 1) * ncy * ncx];
+        for y in 0..ncy * cell {
+            let row = &plane[y * w..y * w + ncx * cell];
+            let out_row = &mut dst[(y / cell) * ncx..(y / cell + 1) * ncx];
+            for (o, chunk) in out_row.iter_mut().zip(row.chunks_exact(cell)) {
+                *o += chunk.iter().sum::<f32>();
+            }
+        }
+        dst.iter_mut().for_each(|v| *v *= inv);
+    }
+}
+
+/// One grey channel at cell resolution: `mean(gray)/255 − 0.5`.
+#[derive(Debug, Clone)]
+pub struct Grey {
+    cell: usize,
+    means: Vec<f32>,
+}
+
+impl Grey {
+    /// Grey channel over `cell × cell` cells (a cell of 0 is treated as 1).
+    pub fn new(cell: usize) -> Self {
+        Self { cell: cell.max(1), means: Vec::new() }
+    }
+
+    /// Writes `ncy × ncx` values into `out` (length must match; otherwise `out` is zeroed).
+    pub(crate) fn extract_slice(&mut self, patch: ArrayView3<f32>, out: &mut [f32]) {
+        let (ch, h, w) = patch.dim();
+        let n = (h / self.cell) * (w / self.cell);
+        out.fill(0.0);
+        if ch == 0 || n == 0 || out.len() != n {
+            return;
+        }
+        let patch = patch.as_standard_layout();
+        let Some(src) = patch.as_slice() else { return };
+        cell_means(src, ch, h, w, self.cell, &mut self.means);
+        let m = &self.means;
+        if ch >= 3 {
+            for (c, o) in out.iter_mut().enumerate() {
+                *o = (0.299 * m[c] + 0.587 * m[n + c] + 0.114 * m[2 * n + c]) / 255.0 - 0.5;
+            }
+        } else {
+            for (o, v) in out.iter_mut().zip(m) {
+                *o = v / 255.0 - 0.5;
+            }
+        }
+    }
+}
+
+impl FeatureExtractor for Grey {
+    fn channels(&self) -> usize {
+        1
+    }
+
+    fn cell_size(&self) -> usize {
+        self.cell
+    }
+
+    /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated.
+    fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>) {
+        super::ensure_shape(out, (1, patch.dim().1 / self.cell, patch.dim().2 / self.cell));
+        if let Some(o) = out.as_slice_mut() {
+            self.extract_slice(patch, o);
+        }
+    }
+}
+
+/// Three CIE Lab channels at cell resolution: `L/100 − 0.5`, `a/200`, `b/200`.
+#[derive(Debug, Clone)]
+pub struct Lab {
+    cell: usize,
+    means: Vec<f32>,
+}
+
+impl Lab {
+    /// Lab channels over `cell × cell` cells (a cell of 0 is treated as 1).
+    pub fn new(cell: usize) -> Self {
+        Self { cell: cell.max(1), means: Vec::new() }
+    }
+
+    /// Writes `3 × ncy × ncx` channel-major values into `out` (length must match; otherwise
+    /// `out` is zeroed).
+    pub(crate) fn extract_slice(&mut self, patch: ArrayView3<f32>, out: &mut [f32]) {
+        let (ch, h, w) = patch.dim();
+        let n = (h / self.cell) * (w / self.cell);
+        out.fill(0.0);
+        if ch == 0 || n == 0 || out.len() != 3 * n {
+            return;
+        }
+        let patch = patch.as_standard_layout();
+        let Some(src) = patch.as_slice() else { return };
+        cell_means(src, ch, h, w, self.cell, &mut self.means);
+        let m = &self.means;
+        for c in 0..n {
+            let rgb = if ch >= 3 { [m[c], m[n + c], m[2 * n + c]] } else { [m[c]; 3] };
+            let [l, a, b] = srgb_to_lab(rgb);
+            out[c] = l / 100.0 - 0.5;
+            out[n + c] = a / 200.0;
+            out[2 * n + c] = b / 200.0;
+        }
+    }
+}
+
+impl FeatureExtractor for Lab {
+    fn channels(&self) -> usize {
+        3
+    }
+
+    fn cell_size(&self) -> usize {
+        self.cell
+    }
+
+    /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated.
+    fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>) {
+        super::ensure_shape(out, (3, patch.dim().1 / self.cell, patch.dim().2 / self.cell));
+        if let Some(o) = out.as_slice_mut() {
+            self.extract_slice(patch, o);
+        }
+    }
+}
+
+/// sRGB (`0..=255`, D65) to CIE L*a*b*.
+pub fn srgb_to_lab(rgb: [f32; 3]) -> [f32; 3] {
+    let lin = |v: f32| {
+        let c = (v / 255.0).clamp(0.0, 1.0);
+        if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
+    };
+    let [r, g, b] = rgb.map(lin);
+    // sRGB → XYZ (D65), divided by the D65 white point.
+    let x = (0.412_456_4 * r + 0.357_576_1 * g + 0.180_437_5 * b) / 0.950_47;
+    let y = 0.212_672_9 * r + 0.715_152_2 * g + 0.072_175 * b;
+    let z = (0.019_333_9 * r + 0.119_192 * g + 0.950_304_1 * b) / 1.088_83;
+    let f = |t: f32| {
+        const D: f32 = 6.0 / 29.0;
+        if t > D * D * D { t.cbrt() } else { t / (3.0 * D * D) + 4.0 / 29.0 }
+    };
+    let (fx, fy, fz) = (f(x), f(y), f(z));
+    [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lab_of_reference_colours() {
+        let close = |a: [f32; 3], b: [f32; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 0.1);
+        assert!(close(srgb_to_lab([255.0, 255.0, 255.0]), [100.0, 0.0, 0.0]));
+        assert!(close(srgb_to_lab([0.0, 0.0, 0.0]), [0.0, 0.0, 0.0]));
+        // Published values for sRGB red: L 53.24, a 80.09, b 67.20.
+        assert!(close(srgb_to_lab([255.0, 0.0, 0.0]), [53.24, 80.09, 67.20]), "{:?}", srgb_to_lab([255.0, 0.0, 0.0]));
+    }
+}

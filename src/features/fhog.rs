@@ -1,0 +1,259 @@
+//! FHOG: Felzenszwalb's 31-channel histogram of oriented gradients (18 contrast-sensitive + 9
+//! contrast-insensitive orientations + 4 texture channels) at cell resolution.
+//!
+//! Following Felzenszwalb et al., "Object Detection with Discriminatively Trained Part Based
+//! Models" (PAMI 2010), §6, with the soft orientation binning used by hand-crafted trackers:
+//! 1. per pixel, centred differences `(I(x+1) − I(x−1))/2` on intensities scaled to `0..1`
+//!    (replicated border); for colour, the channel with the largest gradient magnitude wins;
+//! 2. the magnitude is split between the two nearest of 18 orientation bins over 360° (bin `o`
+//!    centred at `o·20°`, angle from +x towards +y) and bilinearly between the four nearest cells
+//!    (cells of `cell × cell` pixels; contributions falling outside the grid go to the border
+//!    cell), then divided by `cell²`;
+//! 3. each cell is normalised by the gradient energy of each of the four 2×2-cell blocks that
+//!    contain it (`N = 1/√(Σ_block Σ_{o<9}(h_o + h_{o+9})² + ε)`, ε = 1e-4, the energy grid
+//!    replicated past its border), and each normalised value clipped at 0.2;
+//! 4. channels `0..18`: `½ Σ_blocks min(h_o N, 0.2)`; `18..27`: the same on the insensitive
+//!    histogram `h_o + h_{o+9}`; `27..31`: `0.2357 Σ_{o<18} min(h_o N_b, 0.2)` for the blocks
+//!    towards (+x,+y), (+x,−y), (−x,+y), (−x,−y).
+//!
+//! Bounds: orientation channels lie in `[0, 0.4]` (four clipped terms of 0.2, halved); texture
+//! channels in `[0, 0.2357·3 ≈ 0.7071]`, since `Σ_o h_o ≤ 3·√(cell energy)` (Cauchy–Schwarz over
+//! the 9 insensitive sums) and `N_b ≤ 1/√(cell energy)`.
+
+use super::FeatureExtractor;
+use ndarray::{Array3, ArrayView3};
+use std::f32::consts::PI;
+
+/// Number of FHOG channels.
+pub const FHOG_CHANNELS: usize = 31;
+const SENSITIVE: usize = 18;
+const INSENSITIVE: usize = 9;
+/// Clipping threshold of normalised histogram values (Felzenszwalb's 0.2).
+pub const CLIP: f32 = 0.2;
+const EPS: f32 = 1e-4;
+const TEXTURE_WEIGHT: f32 = 0.2357;
+
+/// The FHOG extractor; keeps its scratch buffers between calls.
+#[derive(Debug, Clone)]
+pub struct Fhog {
+    cell: usize,
+    clip: f32,
+    /// Orientation histograms, `[cell_y][cell_x][18]`.
+    hist: Vec<f32>,
+    /// Gradient energy per cell.
+    energy: Vec<f32>,
+    /// Per column / row: the two cells a pixel contributes to and the weight of the first.
+    xtab: Vec<(usize, usize, f32)>,
+    ytab: Vec<(usize, usize, f32)>,
+}
+
+impl Fhog {
+    /// FHOG with `cell × cell` pixel cells (a cell of 0 is treated as 1).
+    pub fn new(cell: usize) -> Self {
+        Self::with_clip(cell, CLIP)
+    }
+
+    /// FHOG with another clipping threshold (`f32::INFINITY`: no clipping; the bounds in the
+    /// module doc hold for the default [`CLIP`] only). A NaN threshold is treated as [`CLIP`].
+    pub fn with_clip(cell: usize, clip: f32) -> Self {
+        let clip = if clip.is_nan() { CLIP } else { clip };
+        Self { cell: cell.max(1), clip, hist: Vec::new(), energy: Vec::new(), xtab: Vec::new(), ytab: Vec::new() }
+    }
+
+    /// Writes the features of `patch` as `31 × ncy × ncx` channel-major values into `out`
+    /// (`ncy = H / cell`, `ncx = W / cell`; `out.len()` must be `31 · ncy · ncx`).
+    pub(crate) fn extract_slice(&mut self, patch: ArrayView3<f32>, out: &mut [f32]) {
+        let (ch, h, w) = patch.dim();
+        let cell = self.cell;
+        let (ncy, ncx) = (h / cell, w / cell);
+        let ncells = ncy * ncx;
+        out.fill(0.0);
+        if ncells == 0 || ch == 0 || out.len() != FHOG_CHANNELS * ncells {
+            return;
+        }
+        let patch = patch.as_standard_layout();
+        let Some(src) = patch.as_slice() else { return };
+        self.histograms(src, ch, h, w, ncy, ncx);
+        self.normalise(ncy, ncx, out);
+    }
+
+    /// Step 1–2: gradients and soft-binned orientation histograms.
+    fn histograms(&mut self, src: &[f32], ch: usize, h: usize, w: usize, ncy: usize, ncx: usize) {
+        let cell = self.cell;
+        self.hist.clear();
+        self.hist.resize(ncy * ncx * SENSITIVE, 0.0);
+        fill_table(&mut self.xtab, w, cell, ncx);
+        fill_table(&mut self.ytab, h, cell, ncy);
+        let plane = h * w;
+        // Centred difference /2, intensities /255, histogram averaged over the cell's pixels.
+        let scale = 0.5 / 255.0 / (cell * cell) as f32;
+        let bins_per_radian = SENSITIVE as f32 / (2.0 * PI);
+        for y in 0..h {
+            let (ym, yp) = (y.saturating_sub(1), (y + 1).min(h - 1));
+            let (cy0, cy1, wy0) = self.ytab[y];
+            for x in 0..w {
+                let (xm, xp) = (x.saturating_sub(1), (x + 1).min(w - 1));
+                let (mut best, mut gx, mut gy) = (0f32, 0f32, 0f32);
+                for k in 0..ch {
+                    let p = &src[k * plane..(k + 1) * plane];
+                    let dx = p[y * w + xp] - p[y * w + xm];
+                    let dy = p[yp * w + x] - p[ym * w + x];
+                    let m = dx * dx + dy * dy;
+                    if m > best {
+                        (best, gx, gy) = (m, dx, dy);
+                    }
+                }
+                if best <= 0.0 {
+                    continue;
+                }
+                let mag = best.sqrt() * scale;
+                let b = atan2_positive(gy, gx) * bins_per_radian;
+                let b0 = b.floor();
+                let f = b - b0;
+                let o0 = (b0 as usize) % SENSITIVE;
+                let o1 = (o0 + 1) % SENSITIVE;
+                let (m0, m1) = (mag * (1.0 - f), mag * f);
+                let (cx0, cx1, wx0) = self.xtab[x];
+                for (cy, wy) in [(cy0, wy0), (cy1, 1.0 - wy0)] {
+                    for (cx, wx) in [(cx0, wx0), (cx1, 1.0 - wx0)] {
+                        let wgt = wy * wx;
+                        let base = (cy * ncx + cx) * SENSITIVE;
+                        self.hist[base + o0] += wgt * m0;
+                        self.hist[base + o1] += wgt * m1;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Steps 3–4: block normalisation, clipping and the 31 output channels.
+    fn normalise(&mut self, ncy: usize, ncx: usize, out: &mut [f32]) {
+        let ncells = ncy * ncx;
+        self.energy.clear();
+        self.energy.extend(self.hist.chunks_exact(SENSITIVE).map(|hc| {
+            (0..INSENSITIVE).map(|o| (hc[o] + hc[o + INSENSITIVE]).powi(2)).sum::<f32>()
+        }));
+        let e = &self.energy;
+        let clip = self.clip;
+        for cy in 0..ncy {
+            let (ym, yp) = (cy.saturating_sub(1), (cy + 1).min(ncy - 1));
+            for cx in 0..ncx {
+                let (xm, xp) = (cx.saturating_sub(1), (cx + 1).min(ncx - 1));
+                let at = |y: usize, x: usize| e[y * ncx + x];
+                let block = |y: usize, x: usize| 1.0 / (at(cy, cx) + at(cy, x) + at(y, cx) + at(y, x) + EPS).sqrt();
+                let norms = [block(yp, xp), block(ym, xp), block(yp, xm), block(ym, xm)];
+                let c = cy * ncx + cx;
+                let hc = &self.hist[c * SENSITIVE..(c + 1) * SENSITIVE];
+                let mut texture = [0f32; 4];
+                for (o, &v) in hc.iter().enumerate() {
+                    let mut acc = 0.0;
+                    for (t, n) in texture.iter_mut().zip(norms) {
+                        let clipped = (v * n).min(clip);
+                        acc += clipped;
+                        *t += clipped;
+                    }
+                    out[o * ncells + c] = 0.5 * acc;
+                }
+                for o in 0..INSENSITIVE {
+                    let v = hc[o] + hc[o + INSENSITIVE];
+                    let acc: f32 = norms.iter().map(|n| (v * n).min(clip)).sum();
+                    out[(SENSITIVE + o) * ncells + c] = 0.5 * acc;
+                }
+                for (b, t) in texture.iter().enumerate() {
+                    out[(SENSITIVE + INSENSITIVE + b) * ncells + c] = TEXTURE_WEIGHT * t;
+                }
+            }
+        }
+    }
+}
+
+impl FeatureExtractor for Fhog {
+    fn channels(&self) -> usize {
+        FHOG_CHANNELS
+    }
+
+    fn cell_size(&self) -> usize {
+        self.cell
+    }
+
+    /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated.
+    fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>) {
+        let dim = (FHOG_CHANNELS, patch.dim().1 / self.cell, patch.dim().2 / self.cell);
+        super::ensure_shape(out, dim);
+        if let Some(o) = out.as_slice_mut() {
+            self.extract_slice(patch, o);
+        }
+    }
+}
+
+/// For each pixel along an axis of `n` pixels: the two cells it feeds (clamped to the grid of
+/// `cells` cells of `cell` pixels) and the weight of the first, from its centre at `(p + ½)/cell − ½`
+/// in cell units.
+fn fill_table(tab: &mut Vec<(usize, usize, f32)>, n: usize, cell: usize, cells: usize) {
+    tab.clear();
+    let last = cells.saturating_sub(1) as f32;
+    tab.extend((0..n).map(|p| {
+        let pos = (p as f32 + 0.5) / cell as f32 - 0.5;
+        let f = pos.floor();
+        let a = pos - f;
+        let c0 = f.clamp(0.0, last) as usize;
+        let c1 = (f + 1.0).clamp(0.0, last) as usize;
+        (c0, c1, 1.0 - a)
+    }));
+}
+
+/// `atan2(y, x)` mapped to `[0, 2π)`, by a minimax polynomial (max error about 1e-5 rad); built
+/// from `|x|, |y|` so that negating the vector shifts the result by exactly π up to rounding.
+fn atan2_positive(y: f32, x: f32) -> f32 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let (lo, hi) = if ax < ay { (ax, ay) } else { (ay, ax) };
+    if hi == 0.0 {
+        return 0.0;
+    }
+    let z = lo / hi;
+    let z2 = z * z;
+    let mut a = z
+        * (0.999_977_26
+            + z2 * (-0.332_623_47 + z2 * (0.193_543_46 + z2 * (-0.116_432_87 + z2 * (0.052_653_32 - z2 * 0.011_721_2)))));
+    if ay > ax {
+        a = PI / 2.0 - a;
+    }
+    if x < 0.0 {
+        a = PI - a;
+    }
+    if y < 0.0 {
+        a = 2.0 * PI - a;
+    }
+    if a >= 2.0 * PI { 0.0 } else { a }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_atan2_matches_the_library_over_the_circle() {
+        for k in 0..3600 {
+            let t = k as f32 * 2.0 * PI / 3600.0 + 1e-3;
+            let (s, c) = t.sin_cos();
+            let want = s.atan2(c).rem_euclid(2.0 * PI);
+            let got = atan2_positive(3.0 * s, 3.0 * c);
+            let d = (got - want).abs().min(2.0 * PI - (got - want).abs());
+            assert!(d < 3e-5, "angle {t}: {got} vs {want}");
+        }
+        assert_eq!(atan2_positive(0.0, 0.0), 0.0);
+        assert!((atan2_positive(0.0, -1.0) - PI).abs() < 1e-6);
+        assert!((atan2_positive(1.0, 0.0) - PI / 2.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn spatial_table_weights_sum_to_one_and_clamp_at_the_border() {
+        let mut tab = Vec::new();
+        fill_table(&mut tab, 8, 4, 2);
+        // Pixel 0 at -0.375 cells: entirely in cell 0 (its outer share is clamped onto it).
+        assert_eq!((tab[0].0, tab[0].1), (0, 0));
+        // Pixel 5 at 0.875 cells: 1/8 in cell 0, 7/8 in cell 1.
+        assert_eq!((tab[5].0, tab[5].1), (0, 1));
+        assert!((tab[5].2 - 0.125).abs() < 1e-6);
+    }
+}
