@@ -151,7 +151,11 @@ pub enum SynthError {
 impl SynthConfig {
     /// Target rotating 2°/frame on a moderate sinusoidal path (max speed ≈ 2 px/frame), 120 frames.
     pub fn rotating() -> Self {
-        Self { name: "rotating".into(), rotation_deg_per_frame: 2.0, ..Self::default() }
+        Self {
+            name: "rotating".into(),
+            rotation_deg_per_frame: 2.0,
+            ..Self::default()
+        }
     }
 
     /// Target scale going 1.0 → 1.3 → 1.0 → 0.7 → 1.0 over the 120 frames, small translation.
@@ -184,7 +188,13 @@ impl SynthConfig {
         Self {
             name: "occluded".into(),
             rotation_deg_per_frame: 1.0,
-            occlusion: Some(Occlusion { start: 40, end: 80, width: 40.0, height: 60.0, offset_y: 0.0 }),
+            occlusion: Some(Occlusion {
+                start: 40,
+                end: 80,
+                width: 40.0,
+                height: 60.0,
+                offset_y: 0.0,
+            }),
             ..Self::default()
         }
     }
@@ -197,7 +207,13 @@ impl SynthConfig {
             amplitude_y: 35.0,
             rotation_deg_per_frame: 1.5,
             scale_amplitude: 0.2,
-            occlusion: Some(Occlusion { start: 70, end: 100, width: 36.0, height: 60.0, offset_y: 5.0 }),
+            occlusion: Some(Occlusion {
+                start: 70,
+                end: 100,
+                width: 36.0,
+                height: 60.0,
+                offset_y: 5.0,
+            }),
             blur_sigma: 0.7,
             ..Self::default()
         }
@@ -286,7 +302,10 @@ impl SynthConfig {
             }
         }
         if !(self.scale_amplitude.is_finite() && (0.0..0.95).contains(&self.scale_amplitude.abs())) {
-            return bad("scale_amplitude", format!("{} is outside -0.95..0.95", self.scale_amplitude));
+            return bad(
+                "scale_amplitude",
+                format!("{} is outside -0.95..0.95", self.scale_amplitude),
+            );
         }
         if !(self.blur_sigma.is_finite() && (0.0..=20.0).contains(&self.blur_sigma)) {
             return bad("blur_sigma", format!("{} is outside 0..=20", self.blur_sigma));
@@ -306,7 +325,10 @@ impl SynthConfig {
             }
             let ok = |v: f64| v.is_finite() && (1.0..=4.0 * MAX_SIDE as f64).contains(&v);
             if !ok(o.width) || !ok(o.height) || !o.offset_y.is_finite() {
-                return bad("occlusion", format!("size {}×{} / offset {} is invalid", o.width, o.height, o.offset_y));
+                return bad(
+                    "occlusion",
+                    format!("size {}×{} / offset {} is invalid", o.width, o.height, o.offset_y),
+                );
             }
         }
         Ok(())
@@ -367,7 +389,12 @@ pub fn generate(cfg: &SynthConfig) -> SynthSequence {
         Some(o) => occluder_texture(o.width, o.height, &mut rng.fork(3)),
         None => Planar::zeros((3, 0, 0)),
     };
-    SynthSequence { cfg, background, texture, occluder }
+    SynthSequence {
+        cfg,
+        background,
+        texture,
+        occluder,
+    }
 }
 
 impl SynthSequence {
@@ -425,16 +452,27 @@ impl SynthSequence {
         }
         let r = self.truth(t);
         let reach = (r.w.hypot(r.h) + o.width) / 2.0;
-        let frac = if o.end - o.start > 1 { (t - o.start) as f64 / (o.end - o.start - 1) as f64 } else { 0.5 };
+        let frac = if o.end - o.start > 1 {
+            (t - o.start) as f64 / (o.end - o.start - 1) as f64
+        } else {
+            0.5
+        };
         let ocx = r.cx - reach + 2.0 * reach * frac;
         let ocy = r.cy + o.offset_y;
-        Some((ocx - o.width / 2.0, ocy - o.height / 2.0, ocx + o.width / 2.0, ocy + o.height / 2.0))
+        Some((
+            ocx - o.width / 2.0,
+            ocy - o.height / 2.0,
+            ocx + o.width / 2.0,
+            ocy + o.height / 2.0,
+        ))
     }
 
     /// Fraction of the target area hidden by the occluder at frame `t` (0 when none), estimated on
     /// a 32×32 grid over the target.
     pub fn occluded_fraction(&self, t: usize) -> f64 {
-        let Some((x0, y0, x1, y1)) = self.occluder_rect(t) else { return 0.0 };
+        let Some((x0, y0, x1, y1)) = self.occluder_rect(t) else {
+            return 0.0;
+        };
         let r = self.truth(t);
         let (s, c) = r.angle.sin_cos();
         let n = 32;
@@ -543,7 +581,9 @@ impl SynthSequence {
 
     /// Composites the occluder rectangle `(x0, y0, x1, y1)` over `img` with exact area coverage.
     fn draw_occluder(&self, img: &mut Planar, (x0, y0, x1, y1): (f64, f64, f64, f64)) {
-        let Some((j0, j1, i0, i1)) = pixel_range(x0, x1, y0, y1, self.cfg.width, self.cfg.height) else { return };
+        let Some((j0, j1, i0, i1)) = pixel_range(x0, x1, y0, y1, self.cfg.width, self.cfg.height) else {
+            return;
+        };
         let (_, oh, ow) = self.occluder.dim();
         for i in i0..=i1 {
             let cy = overlap(i as f64 - 0.5, i as f64 + 0.5, y0, y1);
@@ -575,8 +615,12 @@ impl SynthSequence {
             .try_for_each(|t| self.write_frame(&colour.join(format!("{:08}.{ext}", t + 1)), t))?;
         let mut gt = String::with_capacity(self.len() * 80);
         for t in 0..self.len() {
-            let line: Vec<String> =
-                self.truth(t).corners().iter().flat_map(|p| [format!("{:.4}", p.x), format!("{:.4}", p.y)]).collect();
+            let line: Vec<String> = self
+                .truth(t)
+                .corners()
+                .iter()
+                .flat_map(|p| [format!("{:.4}", p.x), format!("{:.4}", p.y)])
+                .collect();
             gt.push_str(&line.join(","));
             gt.push('\n');
         }
@@ -612,7 +656,11 @@ impl SynthSequence {
                 }
             }
         }
-        let colour = if ch == 1 { image::ExtendedColorType::L8 } else { image::ExtendedColorType::Rgb8 };
+        let colour = if ch == 1 {
+            image::ExtendedColorType::L8
+        } else {
+            image::ExtendedColorType::Rgb8
+        };
         let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
         let res = match self.cfg.format {
             FrameFormat::Jpg => image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, self.cfg.jpeg_quality)
@@ -628,7 +676,11 @@ impl SynthSequence {
 
 /// `sin(2πt/period + phase)`, or 0 when the period is not finite and positive.
 fn osc(t: f64, period: f64, phase: f64) -> f64 {
-    if period.is_finite() && period > 0.0 { (2.0 * PI * t / period + phase).sin() } else { 0.0 }
+    if period.is_finite() && period > 0.0 {
+        (2.0 * PI * t / period + phase).sin()
+    } else {
+        0.0
+    }
 }
 
 /// Length of the overlap of `[a0, a1]` and `[b0, b1]`, clamped to `[0, 1]`.
@@ -679,12 +731,17 @@ fn target_texture(target_w: f64, target_h: f64, rng: &mut SplitMix64) -> Planar 
         .map(|_| {
             let c = [rng.uniform() * fw, rng.uniform() * fh];
             let sigma = (0.05 + 0.11 * rng.uniform()) * m;
-            let col = [rng.range(-110.0, 110.0), rng.range(-110.0, 110.0), rng.range(-110.0, 110.0)];
+            let col = [
+                rng.range(-110.0, 110.0),
+                rng.range(-110.0, 110.0),
+                rng.range(-110.0, 110.0),
+            ];
             (c, sigma, col)
         })
         .collect();
-    // Stripes: a line through a random point with a random direction and half-width.
-    let stripes: Vec<([f64; 2], [f64; 2], f64, [f64; 3])> = (0..4)
+    // Stripes: a line through a point, its unit normal, its half-width and its colour.
+    type Stripe = ([f64; 2], [f64; 2], f64, [f64; 3]);
+    let stripes: Vec<Stripe> = (0..4)
         .map(|_| {
             let p = [rng.range(0.2, 0.8) * fw, rng.range(0.2, 0.8) * fh];
             let a = rng.uniform() * PI;
@@ -809,7 +866,9 @@ fn smooth(t: f64) -> f64 {
 /// Separable Gaussian blur of every channel in place, replicated borders, radius `ceil(3σ)`.
 fn gaussian_blur(img: &mut Planar, sigma: f64) {
     let r = (3.0 * sigma).ceil() as isize;
-    let kernel: Vec<f32> = (-r..=r).map(|d| (-(d * d) as f64 / (2.0 * sigma * sigma)).exp() as f32).collect();
+    let kernel: Vec<f32> = (-r..=r)
+        .map(|d| (-(d * d) as f64 / (2.0 * sigma * sigma)).exp() as f32)
+        .collect();
     let sum: f32 = kernel.iter().sum();
     let kernel: Vec<f32> = kernel.iter().map(|k| k / sum).collect();
     let (ch, h, w) = img.dim();

@@ -6,13 +6,17 @@ use std::path::Path;
 
 fn png(buf: &[u8], w: u32, h: u32, c: ExtendedColorType) -> Vec<u8> {
     let mut out = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut out).write_image(buf, w, h, c).unwrap();
+    image::codecs::png::PngEncoder::new(&mut out)
+        .write_image(buf, w, h, c)
+        .unwrap();
     out
 }
 
 fn jpeg(buf: &[u8], w: u32, h: u32, c: ExtendedColorType) -> Vec<u8> {
     let mut out = Vec::new();
-    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 95).write_image(buf, w, h, c).unwrap();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 95)
+        .write_image(buf, w, h, c)
+        .unwrap();
     out
 }
 
@@ -77,11 +81,17 @@ fn sixteen_bit_png_is_scaled_to_0_255() {
 #[test]
 fn jpeg_colour_and_grey_decode_close_to_the_source() {
     let (w, h) = (32u32, 24u32);
-    let rgb: Vec<u8> = (0..w * h).flat_map(|p| [(p % w * 8) as u8, (p / w * 10) as u8, 128]).collect();
+    let rgb: Vec<u8> = (0..w * h)
+        .flat_map(|p| [(p % w * 8) as u8, (p / w * 10) as u8, 128])
+        .collect();
     let img = decode::from_bytes(&jpeg(&rgb, w, h, ExtendedColorType::Rgb8), "c.jpg").unwrap();
     assert_eq!(img.dim(), (3, 24, 32));
     let mae: f32 = (0..(w * h) as usize)
-        .map(|p| (0..3).map(|c| (img[[c, p / 32, p % 32]] - rgb[p * 3 + c] as f32).abs()).sum::<f32>())
+        .map(|p| {
+            (0..3)
+                .map(|c| (img[[c, p / 32, p % 32]] - rgb[p * 3 + c] as f32).abs())
+                .sum::<f32>()
+        })
         .sum::<f32>()
         / (w * h * 3) as f32;
     assert!(mae < 4.0, "{mae}");
@@ -94,7 +104,10 @@ fn jpeg_colour_and_grey_decode_close_to_the_source() {
 fn grey_option_reduces_colour_to_luma() {
     let rgb = [200u8, 100, 50, 0, 0, 0];
     let bytes = png(&rgb, 2, 1, ExtendedColorType::Rgb8);
-    let opts = DecodeOptions { grey: true, ..DecodeOptions::default() };
+    let opts = DecodeOptions {
+        grey: true,
+        ..DecodeOptions::default()
+    };
     let img = decode::decode_with(&bytes, "c.png", &opts).unwrap();
     assert_eq!(img.dim(), (1, 1, 2));
     assert!((img[[0, 0, 0]] - (0.299 * 200.0 + 0.587 * 100.0 + 0.114 * 50.0)).abs() < 1e-3);
@@ -106,21 +119,38 @@ fn load_reads_files_and_reports_missing_ones() {
     let p = dir.path().join("x.png");
     std::fs::write(&p, png(&pattern(12), 4, 3, ExtendedColorType::L8)).unwrap();
     assert_eq!(decode::load(&p).unwrap().dim(), (1, 3, 4));
-    std::fs::write(dir.path().join("c.png"), png(&pattern(36), 4, 3, ExtendedColorType::Rgb8)).unwrap();
+    std::fs::write(
+        dir.path().join("c.png"),
+        png(&pattern(36), 4, 3, ExtendedColorType::Rgb8),
+    )
+    .unwrap();
     assert_eq!(decode::load_grey(&dir.path().join("c.png")).unwrap().dim(), (1, 3, 4));
-    assert!(matches!(decode::load(Path::new("/nonexistent/rotrack.png")), Err(DecodeError::Io { .. })));
+    assert!(matches!(
+        decode::load(Path::new("/nonexistent/rotrack.png")),
+        Err(DecodeError::Io { .. })
+    ));
 }
 
 #[test]
 fn too_wide_images_are_refused_before_decoding() {
     let wide = png(&vec![0u8; 20_000], 20_000, 1, ExtendedColorType::L8);
     match decode::from_bytes(&wide, "wide.png") {
-        Err(DecodeError::TooLarge { width: 20_000, height: 1, .. }) => {}
+        Err(DecodeError::TooLarge {
+            width: 20_000,
+            height: 1,
+            ..
+        }) => {}
         other => panic!("expected TooLarge, got {other:?}"),
     }
     let small = png(&pattern(100), 10, 10, ExtendedColorType::L8);
-    let opts = DecodeOptions { max_pixels: 99, ..DecodeOptions::default() };
-    assert!(matches!(decode::decode_with(&small, "s.png", &opts), Err(DecodeError::TooLarge { .. })));
+    let opts = DecodeOptions {
+        max_pixels: 99,
+        ..DecodeOptions::default()
+    };
+    assert!(matches!(
+        decode::decode_with(&small, "s.png", &opts),
+        Err(DecodeError::TooLarge { .. })
+    ));
 }
 
 /// CRC-32 (IEEE) as PNG chunks use it.
@@ -129,7 +159,11 @@ fn crc32(data: &[u8]) -> u32 {
     for &b in data {
         crc ^= b as u32;
         for _ in 0..8 {
-            crc = if crc & 1 != 0 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
         }
     }
     !crc
@@ -155,22 +189,38 @@ fn forged_huge_png_header_is_refused_without_allocating() {
         bytes.extend(crc32(&chunk).to_be_bytes());
     }
     match decode::from_bytes(&bytes, "bomb.png") {
-        Err(DecodeError::TooLarge { width: 100_000, height: 100_000, .. }) => {}
+        Err(DecodeError::TooLarge {
+            width: 100_000,
+            height: 100_000,
+            ..
+        }) => {}
         other => panic!("expected TooLarge, got {other:?}"),
     }
 }
 
 #[test]
 fn empty_garbage_and_truncated_data_are_errors_not_panics() {
-    assert!(matches!(decode::from_bytes(&[], "empty"), Err(DecodeError::Format { .. })));
-    assert!(matches!(decode::from_bytes(b"hello, this is not an image", "t.txt"), Err(DecodeError::Format { .. })));
+    assert!(matches!(
+        decode::from_bytes(&[], "empty"),
+        Err(DecodeError::Format { .. })
+    ));
+    assert!(matches!(
+        decode::from_bytes(b"hello, this is not an image", "t.txt"),
+        Err(DecodeError::Format { .. })
+    ));
     let good = png(&pattern(64 * 64 * 3), 64, 64, ExtendedColorType::Rgb8);
     for cut in [8, 20, 33, good.len() / 2, good.len() - 13] {
-        assert!(decode::from_bytes(&good[..cut], "cut.png").is_err(), "PNG cut at {cut} decoded");
+        assert!(
+            decode::from_bytes(&good[..cut], "cut.png").is_err(),
+            "PNG cut at {cut} decoded"
+        );
     }
     let jpg = jpeg(&pattern(64 * 64 * 3), 64, 64, ExtendedColorType::Rgb8);
     for cut in [2, 4, 100, 300] {
-        assert!(decode::from_bytes(&jpg[..cut], "cut.jpg").is_err(), "JPEG cut at {cut} decoded");
+        assert!(
+            decode::from_bytes(&jpg[..cut], "cut.jpg").is_err(),
+            "JPEG cut at {cut} decoded"
+        );
     }
     // Cut inside the entropy-coded data: an error or an image of the header's size, never a panic.
     for cut in [jpg.len() / 2, jpg.len() - 2] {

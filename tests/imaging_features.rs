@@ -10,7 +10,11 @@ use rotrack::synth::{SynthConfig, generate};
 
 /// A textured square crop around the synthetic target (noisy, so gradients point everywhere).
 fn textured(n: usize, grey: bool, noise: f64) -> Planar {
-    let seq = generate(&SynthConfig { grey, noise_sigma: noise, ..SynthConfig::rotating() });
+    let seq = generate(&SynthConfig {
+        grey,
+        noise_sigma: noise,
+        ..SynthConfig::rotating()
+    });
     let f = seq.frame(10);
     let r = seq.truth(10);
     let (i0, j0) = (r.cy as usize - n / 2, r.cx as usize - n / 2);
@@ -150,7 +154,9 @@ fn fhog_orientations_turn_with_a_90_degree_rotation() {
                     continue;
                 }
                 let want = m0.1.atan2(m0.0) + std::f64::consts::FRAC_PI_2;
-                let err = rotrack::geometry::wrap_angle(m1.1.atan2(m1.0) - want).abs().to_degrees();
+                let err = rotrack::geometry::wrap_angle(m1.1.atan2(m1.0) - want)
+                    .abs()
+                    .to_degrees();
                 errs.push(err);
                 if clip.is_infinite() {
                     let total: f64 = (0..18).map(|o| a[[o, nc - 1 - cx, cy]] as f64).sum();
@@ -166,7 +172,12 @@ fn fhog_orientations_turn_with_a_90_degree_rotation() {
         if clip.is_infinite() {
             assert!(tight > 50, "only {tight} cells with a bound under 1.5°");
         } else {
-            assert!(q(0.5) < 1.5 && q(0.9) < 6.0, "clipped: median {}°, 90th percentile {}°", q(0.5), q(0.9));
+            assert!(
+                q(0.5) < 1.5 && q(0.9) < 6.0,
+                "clipped: median {}°, 90th percentile {}°",
+                q(0.5),
+                q(0.9)
+            );
         }
     }
 }
@@ -224,17 +235,39 @@ fn hand_crafted_concatenates_fhog_grey_and_lab() {
     hc.extract(textured(96, false, 0.0).view(), &mut out);
     hc.extract(p.view(), &mut out);
     assert_eq!(out, first);
-    let only_grey = FeatureConfig { fhog: false, colour: false, ..cfg.clone() };
+    let only_grey = FeatureConfig {
+        fhog: false,
+        colour: false,
+        ..cfg.clone()
+    };
     assert_eq!(HandCrafted::new(&only_grey).unwrap().channels(), 1);
 }
 
 #[test]
 fn feature_config_is_checked_and_serde_friendly() {
-    let none = FeatureConfig { fhog: false, grey: false, colour: false, cell: 4 };
+    let none = FeatureConfig {
+        fhog: false,
+        grey: false,
+        colour: false,
+        cell: 4,
+    };
     assert_eq!(HandCrafted::new(&none).err(), Some(FeatureError::NoChannels));
-    assert_eq!(HandCrafted::new(&FeatureConfig { cell: 0, ..FeatureConfig::default() }).err(), Some(FeatureError::Cell(0)));
+    assert_eq!(
+        HandCrafted::new(&FeatureConfig {
+            cell: 0,
+            ..FeatureConfig::default()
+        })
+        .err(),
+        Some(FeatureError::Cell(0))
+    );
     let parsed: FeatureConfig = serde_json::from_str(r#"{"colour": false}"#).unwrap();
-    assert_eq!(parsed, FeatureConfig { colour: false, ..FeatureConfig::default() });
+    assert_eq!(
+        parsed,
+        FeatureConfig {
+            colour: false,
+            ..FeatureConfig::default()
+        }
+    );
     assert!(serde_json::from_str::<FeatureConfig>(r#"{"hog": true}"#).is_err());
 }
 

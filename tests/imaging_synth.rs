@@ -39,7 +39,10 @@ fn frame_is_independent_of_render_order() {
 
 #[test]
 fn long_sequences_are_cheap_to_create_and_render_late_frames() {
-    let seq = generate(&SynthConfig { frames: 10_000, ..SynthConfig::rotating() });
+    let seq = generate(&SynthConfig {
+        frames: 10_000,
+        ..SynthConfig::rotating()
+    });
     assert_eq!(seq.len(), 10_000);
     let f = seq.frame(9_999);
     assert_eq!(f.dim(), (3, 240, 320));
@@ -53,7 +56,9 @@ fn motion_follows_the_configured_rotation_and_scale() {
     assert!((step - 2f64.to_radians()).abs() < 1e-12, "{step}");
     let sc = generate(&SynthConfig::scaling());
     let sizes: Vec<f64> = (0..120).map(|t| sc.truth(t).w / 64.0).collect();
-    let (lo, hi) = sizes.iter().fold((f64::MAX, f64::MIN), |(l, h), &s| (l.min(s), h.max(s)));
+    let (lo, hi) = sizes
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(l, h), &s| (l.min(s), h.max(s)));
     assert!((hi - 1.3).abs() < 0.01 && (lo - 0.7).abs() < 0.01, "{lo} {hi}");
     // Speed of the translating preset: a few pixels per frame, never a jump.
     let tr = generate(&SynthConfig::translating());
@@ -97,9 +102,19 @@ fn rendered_target_matches_truth_and_texture() {
                 }
             }
             let area = r.w * r.h;
-            assert!((inside_n as f64) > 0.85 * area, "t={t}: {inside_n} interior pixels for area {area}");
-            assert!(inside_err / (inside_n as f64) < 3.0, "t={t}: mean |frame - texture| = {}", inside_err / inside_n as f64);
-            assert_eq!(outside_bad, 0, "t={t}: {outside_bad}/{outside_n} background pixels changed");
+            assert!(
+                (inside_n as f64) > 0.85 * area,
+                "t={t}: {inside_n} interior pixels for area {area}"
+            );
+            assert!(
+                inside_err / (inside_n as f64) < 3.0,
+                "t={t}: mean |frame - texture| = {}",
+                inside_err / inside_n as f64
+            );
+            assert_eq!(
+                outside_bad, 0,
+                "t={t}: {outside_bad}/{outside_n} background pixels changed"
+            );
         }
     }
 }
@@ -118,7 +133,11 @@ fn target_is_not_rotation_symmetric() {
             n += 1;
         }
     }
-    assert!(diff / n as f64 > 15.0, "mean difference to the 180° turn: {}", diff / n as f64);
+    assert!(
+        diff / n as f64 > 15.0,
+        "mean difference to the 180° turn: {}",
+        diff / n as f64
+    );
 }
 
 #[test]
@@ -129,7 +148,10 @@ fn occluder_hides_the_target_in_its_frame_range_only() {
     let peak = (40..80).map(|t| seq.occluded_fraction(t)).fold(0.0, f64::max);
     assert!(peak > 0.4 && peak < 0.9, "peak occlusion {peak}");
     // The occluder really changes the pixels at the target centre at mid-range.
-    let plain = generate(&clean(SynthConfig { occlusion: None, ..SynthConfig::occluded() }));
+    let plain = generate(&clean(SynthConfig {
+        occlusion: None,
+        ..SynthConfig::occluded()
+    }));
     let r = seq.truth(60);
     let (i, j) = (r.cy.round() as usize, r.cx.round() as usize);
     let (a, b) = (seq.frame(60), plain.frame(60));
@@ -150,11 +172,23 @@ fn grey_frames_have_one_channel_of_luma() {
 #[test]
 fn write_vot_produces_a_readable_sequence() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = SynthConfig { frames: 6, format: FrameFormat::Png, ..SynthConfig::occluded().stretched(6) };
+    let cfg = SynthConfig {
+        frames: 6,
+        format: FrameFormat::Png,
+        ..SynthConfig::occluded().stretched(6)
+    };
     let seq = generate(&cfg);
     seq.write_vot(dir.path()).unwrap();
     let meta = std::fs::read_to_string(dir.path().join("sequence")).unwrap();
-    for line in ["channels.color=color/%08d.png", "fps=30", "format=default", "name=occluded", "width=320", "height=240", "length=6"] {
+    for line in [
+        "channels.color=color/%08d.png",
+        "fps=30",
+        "format=default",
+        "name=occluded",
+        "width=320",
+        "height=240",
+        "length=6",
+    ] {
         assert!(meta.lines().any(|l| l == line), "missing {line} in\n{meta}");
     }
     let gt = std::fs::read_to_string(dir.path().join("groundtruth.txt")).unwrap();
@@ -182,7 +216,10 @@ fn write_vot_produces_a_readable_sequence() {
 #[test]
 fn jpeg_frames_are_close_to_the_rendered_frames() {
     let dir = tempfile::tempdir().unwrap();
-    let seq = generate(&SynthConfig { frames: 2, ..SynthConfig::rotating() });
+    let seq = generate(&SynthConfig {
+        frames: 2,
+        ..SynthConfig::rotating()
+    });
     seq.write_vot(dir.path()).unwrap();
     let img = rotrack::imaging::decode::load(&dir.path().join("color/00000002.jpg")).unwrap();
     let f = seq.frame(1);
@@ -192,14 +229,34 @@ fn jpeg_frames_are_close_to_the_rendered_frames() {
 
 #[test]
 fn invalid_configurations_are_reported_and_clamped() {
-    let bad = SynthConfig { width: 0, ..SynthConfig::default() };
+    let bad = SynthConfig {
+        width: 0,
+        ..SynthConfig::default()
+    };
     assert!(bad.validate().is_err());
-    assert!(SynthConfig { target_w: f64::NAN, ..SynthConfig::default() }.validate().is_err());
-    assert!(SynthConfig { supersample: 0, ..SynthConfig::default() }.validate().is_err());
+    assert!(
+        SynthConfig {
+            target_w: f64::NAN,
+            ..SynthConfig::default()
+        }
+        .validate()
+        .is_err()
+    );
+    assert!(
+        SynthConfig {
+            supersample: 0,
+            ..SynthConfig::default()
+        }
+        .validate()
+        .is_err()
+    );
     for k in SynthConfig::KINDS {
         SynthConfig::by_name(k).unwrap().validate().unwrap();
     }
     // generate() never panics: it clamps.
-    let seq = generate(&SynthConfig { target_w: f64::INFINITY, ..bad });
+    let seq = generate(&SynthConfig {
+        target_w: f64::INFINITY,
+        ..bad
+    });
     assert_eq!(seq.frame(0).dim(), (3, 240, 8));
 }

@@ -7,7 +7,9 @@ use rotrack::imaging::warp::{Warp, sample_into};
 
 /// A deterministic textured frame.
 fn textured(ch: usize, h: usize, w: usize) -> Planar {
-    Array3::from_shape_fn((ch, h, w), |(c, i, j)| ((i * 31 + j * 17 + c * 57 + (i * j) % 13) % 256) as f32)
+    Array3::from_shape_fn((ch, h, w), |(c, i, j)| {
+        ((i * 31 + j * 17 + c * 57 + (i * j) % 13) % 256) as f32
+    })
 }
 
 /// A smooth frame (low-frequency sinusoids), for round trips where bilinear error must be small.
@@ -22,7 +24,16 @@ fn smooth(h: usize, w: usize) -> Planar {
 fn identity_warp_reproduces_the_frame_exactly() {
     let f = textured(3, 17, 24);
     let mut out = Planar::zeros((3, 17, 24));
-    sample_into(f.view(), &Warp { cx: 11.5, cy: 8.0, angle: 0.0, scale: 1.0 }, &mut out);
+    sample_into(
+        f.view(),
+        &Warp {
+            cx: 11.5,
+            cy: 8.0,
+            angle: 0.0,
+            scale: 1.0,
+        },
+        &mut out,
+    );
     assert_eq!(out, f);
 }
 
@@ -32,8 +43,18 @@ fn bilinear_sampling_is_exact_on_a_linear_image_for_any_angle_and_scale() {
     // must equal the function at the documented sampling position.
     let (a, b, c0) = (0.7f64, -0.4f64, 90.0f64);
     let f = Array3::from_shape_fn((1, 60, 80), |(_, i, j)| (a * j as f64 + b * i as f64 + c0) as f32);
-    for (angle, scale) in [(0.3f64, 1.0f64), (-1.1, 0.6), (2.5, 1.7), (std::f64::consts::FRAC_PI_2, 1.0)] {
-        let w = Warp { cx: 41.3, cy: 28.7, angle, scale };
+    for (angle, scale) in [
+        (0.3f64, 1.0f64),
+        (-1.1, 0.6),
+        (2.5, 1.7),
+        (std::f64::consts::FRAC_PI_2, 1.0),
+    ] {
+        let w = Warp {
+            cx: 41.3,
+            cy: 28.7,
+            angle,
+            scale,
+        };
         let mut out = Planar::zeros((1, 15, 20));
         sample_into(f.view(), &w, &mut out);
         let (sn, cs) = angle.sin_cos();
@@ -42,7 +63,10 @@ fn bilinear_sampling_is_exact_on_a_linear_image_for_any_angle_and_scale() {
                 let (u, v) = ((j as f64 - 9.5) * scale, (i as f64 - 7.0) * scale);
                 let (x, y) = (w.cx + cs * u - sn * v, w.cy + sn * u + cs * v);
                 let want = a * x + b * y + c0;
-                assert!((out[[0, i, j]] as f64 - want).abs() < 1e-3, "angle {angle} at ({i},{j})");
+                assert!(
+                    (out[[0, i, j]] as f64 - want).abs() < 1e-3,
+                    "angle {angle} at ({i},{j})"
+                );
             }
         }
     }
@@ -54,7 +78,12 @@ fn rotation_by_90_degrees_is_a_transpose_and_flip() {
     let (h, w) = (9usize, 14usize);
     let f = textured(2, h, w);
     let mut out = Planar::zeros((2, w, h));
-    let warp = Warp { cx: (w as f64 - 1.0) / 2.0, cy: (h as f64 - 1.0) / 2.0, angle: std::f64::consts::FRAC_PI_2, scale: 1.0 };
+    let warp = Warp {
+        cx: (w as f64 - 1.0) / 2.0,
+        cy: (h as f64 - 1.0) / 2.0,
+        angle: std::f64::consts::FRAC_PI_2,
+        scale: 1.0,
+    };
     sample_into(f.view(), &warp, &mut out);
     for c in 0..2 {
         for i in 0..w {
@@ -70,9 +99,27 @@ fn rotating_then_rotating_back_round_trips_the_interior() {
     let f = smooth(64, 64);
     let theta = 0.61;
     let mut rotated = Planar::zeros((1, 91, 91));
-    sample_into(f.view(), &Warp { cx: 31.5, cy: 31.5, angle: theta, scale: 1.0 }, &mut rotated);
+    sample_into(
+        f.view(),
+        &Warp {
+            cx: 31.5,
+            cy: 31.5,
+            angle: theta,
+            scale: 1.0,
+        },
+        &mut rotated,
+    );
     let mut back = Planar::zeros((1, 64, 64));
-    sample_into(rotated.view(), &Warp { cx: 45.0, cy: 45.0, angle: -theta, scale: 1.0 }, &mut back);
+    sample_into(
+        rotated.view(),
+        &Warp {
+            cx: 45.0,
+            cy: 45.0,
+            angle: -theta,
+            scale: 1.0,
+        },
+        &mut back,
+    );
     let (mut max, mut sum, mut n) = (0f32, 0f32, 0);
     for i in 8..56 {
         for j in 8..56 {
@@ -84,8 +131,20 @@ fn rotating_then_rotating_back_round_trips_the_interior() {
     }
     assert!(sum / (n as f32) < 0.5 && max < 2.0, "mean {} max {max}", sum / n as f32);
     // A different angle back does not round-trip: the test can fail.
-    sample_into(rotated.view(), &Warp { cx: 45.0, cy: 45.0, angle: -theta + 0.2, scale: 1.0 }, &mut back);
-    let wrong: f32 = (8..56).flat_map(|i| (8..56).map(move |j| (i, j))).map(|(i, j)| (back[[0, i, j]] - f[[0, i, j]]).abs()).sum();
+    sample_into(
+        rotated.view(),
+        &Warp {
+            cx: 45.0,
+            cy: 45.0,
+            angle: -theta + 0.2,
+            scale: 1.0,
+        },
+        &mut back,
+    );
+    let wrong: f32 = (8..56)
+        .flat_map(|i| (8..56).map(move |j| (i, j)))
+        .map(|(i, j)| (back[[0, i, j]] - f[[0, i, j]]).abs())
+        .sum();
     assert!(wrong / (n as f32) > 2.0);
 }
 
@@ -93,13 +152,40 @@ fn rotating_then_rotating_back_round_trips_the_interior() {
 fn sub_pixel_centre_averages_neighbours() {
     let f = textured(1, 6, 8);
     let mut out = Planar::zeros((1, 1, 1));
-    sample_into(f.view(), &Warp { cx: 3.5, cy: 2.0, angle: 0.0, scale: 1.0 }, &mut out);
+    sample_into(
+        f.view(),
+        &Warp {
+            cx: 3.5,
+            cy: 2.0,
+            angle: 0.0,
+            scale: 1.0,
+        },
+        &mut out,
+    );
     assert_eq!(out[[0, 0, 0]], (f[[0, 2, 3]] + f[[0, 2, 4]]) / 2.0);
-    sample_into(f.view(), &Warp { cx: 3.0, cy: 4.5, angle: 0.0, scale: 1.0 }, &mut out);
+    sample_into(
+        f.view(),
+        &Warp {
+            cx: 3.0,
+            cy: 4.5,
+            angle: 0.0,
+            scale: 1.0,
+        },
+        &mut out,
+    );
     assert_eq!(out[[0, 0, 0]], (f[[0, 4, 3]] + f[[0, 5, 3]]) / 2.0);
     // An even-sized patch centred on a pixel centre samples half a pixel either side.
     let mut two = Planar::zeros((1, 1, 2));
-    sample_into(f.view(), &Warp { cx: 3.0, cy: 2.0, angle: 0.0, scale: 1.0 }, &mut two);
+    sample_into(
+        f.view(),
+        &Warp {
+            cx: 3.0,
+            cy: 2.0,
+            angle: 0.0,
+            scale: 1.0,
+        },
+        &mut two,
+    );
     assert_eq!(two[[0, 0, 0]], (f[[0, 2, 2]] + f[[0, 2, 3]]) / 2.0);
     assert_eq!(two[[0, 0, 1]], (f[[0, 2, 3]] + f[[0, 2, 4]]) / 2.0);
 }
@@ -108,14 +194,32 @@ fn sub_pixel_centre_averages_neighbours() {
 fn outside_the_frame_replicates_the_border() {
     let f = textured(3, 10, 12);
     let mut out = Planar::zeros((3, 5, 5));
-    sample_into(f.view(), &Warp { cx: -40.0, cy: 4.0, angle: 0.0, scale: 1.0 }, &mut out);
+    sample_into(
+        f.view(),
+        &Warp {
+            cx: -40.0,
+            cy: 4.0,
+            angle: 0.0,
+            scale: 1.0,
+        },
+        &mut out,
+    );
     for c in 0..3 {
         for i in 0..5 {
             assert_eq!(out[[c, i, 0]], f[[c, 2 + i, 0]]);
             assert_eq!(out[[c, i, 4]], f[[c, 2 + i, 0]]);
         }
     }
-    sample_into(f.view(), &Warp { cx: 100.0, cy: 100.0, angle: 0.4, scale: 2.0 }, &mut out);
+    sample_into(
+        f.view(),
+        &Warp {
+            cx: 100.0,
+            cy: 100.0,
+            angle: 0.4,
+            scale: 2.0,
+        },
+        &mut out,
+    );
     assert!(out.iter().step_by(25).zip(0..3).all(|(v, c)| *v == f[[c, 9, 11]]));
 }
 
@@ -124,7 +228,12 @@ fn non_contiguous_views_and_odd_inputs_are_handled() {
     let big = textured(3, 20, 30);
     let view = big.slice(s![.., 2..12;1, 5..25;2]);
     let owned = view.to_owned();
-    let w = Warp { cx: 4.2, cy: 4.9, angle: 0.8, scale: 0.9 };
+    let w = Warp {
+        cx: 4.2,
+        cy: 4.9,
+        angle: 0.8,
+        scale: 0.9,
+    };
     let (mut a, mut b) = (Planar::zeros((3, 7, 7)), Planar::zeros((3, 7, 7)));
     sample_into(view, &w, &mut a);
     sample_into(owned.view(), &w, &mut b);

@@ -73,16 +73,32 @@ pub fn run(args: SynthArgs) -> anyhow::Result<i32> {
         }
         cfg.grey = args.grey;
         cfg.validate()?;
-        let dir = if args.dataset { args.out_dir.join(kind) } else { args.out_dir.clone() };
+        let dir = if args.dataset {
+            args.out_dir.join(kind)
+        } else {
+            args.out_dir.clone()
+        };
         let seq = generate(&cfg);
-        seq.write_vot(&dir).with_context(|| format!("writing {}", dir.display()))?;
-        eprintln!("wrote {} ({} frames, {}×{})", dir.display(), seq.len(), cfg.width, cfg.height);
+        seq.write_vot(&dir)
+            .with_context(|| format!("writing {}", dir.display()))?;
+        eprintln!(
+            "wrote {} ({} frames, {}×{})",
+            dir.display(),
+            seq.len(),
+            cfg.width,
+            cfg.height
+        );
         written.push(kind.clone());
     }
     if args.dataset {
         let list = args.out_dir.join("list.txt");
         let mut names: Vec<String> = match std::fs::read_to_string(&list) {
-            Ok(s) => s.lines().map(str::trim).filter(|l| !l.is_empty()).map(String::from).collect(),
+            Ok(s) => s
+                .lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty())
+                .map(String::from)
+                .collect(),
             Err(_) => Vec::new(),
         };
         for k in written {

@@ -40,7 +40,10 @@ pub struct Grey {
 impl Grey {
     /// Grey channel over `cell × cell` cells (a cell of 0 is treated as 1).
     pub fn new(cell: usize) -> Self {
-        Self { cell: cell.max(1), means: Vec::new() }
+        Self {
+            cell: cell.max(1),
+            means: Vec::new(),
+        }
     }
 
     /// Writes `ncy × ncx` values into `out` (length must match; otherwise `out` is zeroed).
@@ -95,7 +98,10 @@ pub struct Lab {
 impl Lab {
     /// Lab channels over `cell × cell` cells (a cell of 0 is treated as 1).
     pub fn new(cell: usize) -> Self {
-        Self { cell: cell.max(1), means: Vec::new() }
+        Self {
+            cell: cell.max(1),
+            means: Vec::new(),
+        }
     }
 
     /// Writes `3 × ncy × ncx` channel-major values into `out` (length must match; otherwise
@@ -112,7 +118,11 @@ impl Lab {
         cell_means(src, ch, h, w, self.cell, &mut self.means);
         let m = &self.means;
         for c in 0..n {
-            let rgb = if ch >= 3 { [m[c], m[n + c], m[2 * n + c]] } else { [m[c]; 3] };
+            let rgb = if ch >= 3 {
+                [m[c], m[n + c], m[2 * n + c]]
+            } else {
+                [m[c]; 3]
+            };
             let [l, a, b] = srgb_to_lab(rgb);
             out[c] = l / 100.0 - 0.5;
             out[n + c] = a / 200.0;
@@ -143,7 +153,11 @@ impl FeatureExtractor for Lab {
 pub fn srgb_to_lab(rgb: [f32; 3]) -> [f32; 3] {
     let lin = |v: f32| {
         let c = (v / 255.0).clamp(0.0, 1.0);
-        if c <= 0.04045 { c / 12.92 } else { ((c + 0.055) / 1.055).powf(2.4) }
+        if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        }
     };
     let [r, g, b] = rgb.map(lin);
     // sRGB → XYZ (D65), divided by the D65 white point.
@@ -152,7 +166,11 @@ pub fn srgb_to_lab(rgb: [f32; 3]) -> [f32; 3] {
     let z = (0.019_333_9 * r + 0.119_192 * g + 0.950_304_1 * b) / 1.088_83;
     let f = |t: f32| {
         const D: f32 = 6.0 / 29.0;
-        if t > D * D * D { t.cbrt() } else { t / (3.0 * D * D) + 4.0 / 29.0 }
+        if t > D * D * D {
+            t.cbrt()
+        } else {
+            t / (3.0 * D * D) + 4.0 / 29.0
+        }
     };
     let (fx, fy, fz) = (f(x), f(y), f(z));
     [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
@@ -168,6 +186,10 @@ mod tests {
         assert!(close(srgb_to_lab([255.0, 255.0, 255.0]), [100.0, 0.0, 0.0]));
         assert!(close(srgb_to_lab([0.0, 0.0, 0.0]), [0.0, 0.0, 0.0]));
         // Published values for sRGB red: L 53.24, a 80.09, b 67.20.
-        assert!(close(srgb_to_lab([255.0, 0.0, 0.0]), [53.24, 80.09, 67.20]), "{:?}", srgb_to_lab([255.0, 0.0, 0.0]));
+        assert!(
+            close(srgb_to_lab([255.0, 0.0, 0.0]), [53.24, 80.09, 67.20]),
+            "{:?}",
+            srgb_to_lab([255.0, 0.0, 0.0])
+        );
     }
 }

@@ -57,7 +57,14 @@ impl Fhog {
     /// module doc hold for the default [`CLIP`] only). A NaN threshold is treated as [`CLIP`].
     pub fn with_clip(cell: usize, clip: f32) -> Self {
         let clip = if clip.is_nan() { CLIP } else { clip };
-        Self { cell: cell.max(1), clip, hist: Vec::new(), energy: Vec::new(), xtab: Vec::new(), ytab: Vec::new() }
+        Self {
+            cell: cell.max(1),
+            clip,
+            hist: Vec::new(),
+            energy: Vec::new(),
+            xtab: Vec::new(),
+            ytab: Vec::new(),
+        }
     }
 
     /// Writes the features of `patch` as `31 × ncy × ncx` channel-major values into `out`
@@ -131,7 +138,9 @@ impl Fhog {
         let ncells = ncy * ncx;
         self.energy.clear();
         self.energy.extend(self.hist.chunks_exact(SENSITIVE).map(|hc| {
-            (0..INSENSITIVE).map(|o| (hc[o] + hc[o + INSENSITIVE]).powi(2)).sum::<f32>()
+            (0..INSENSITIVE)
+                .map(|o| (hc[o] + hc[o + INSENSITIVE]).powi(2))
+                .sum::<f32>()
         }));
         let e = &self.energy;
         let clip = self.clip;
@@ -214,7 +223,8 @@ fn atan2_positive(y: f32, x: f32) -> f32 {
     let z2 = z * z;
     let mut a = z
         * (0.999_977_26
-            + z2 * (-0.332_623_47 + z2 * (0.193_543_46 + z2 * (-0.116_432_87 + z2 * (0.052_653_32 - z2 * 0.011_721_2)))));
+            + z2 * (-0.332_623_47
+                + z2 * (0.193_543_46 + z2 * (-0.116_432_87 + z2 * (0.052_653_32 - z2 * 0.011_721_2)))));
     if ay > ax {
         a = PI / 2.0 - a;
     }

@@ -45,7 +45,12 @@ pub struct FeatureConfig {
 impl Default for FeatureConfig {
     /// FHOG + grey + colour (35 channels), cell 4.
     fn default() -> Self {
-        Self { fhog: true, grey: true, colour: true, cell: 4 }
+        Self {
+            fhog: true,
+            grey: true,
+            colour: true,
+            cell: 4,
+        }
     }
 }
 

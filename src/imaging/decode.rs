@@ -24,7 +24,13 @@ pub enum DecodeError {
     #[error("cannot decode image {path}: {reason}")]
     Format { path: String, reason: String },
     #[error("image {path} is {width}×{height} pixels, above the limit ({max_side} per side, {max_pixels} in all)")]
-    TooLarge { path: String, width: u32, height: u32, max_side: u32, max_pixels: u64 },
+    TooLarge {
+        path: String,
+        width: u32,
+        height: u32,
+        max_side: u32,
+        max_pixels: u64,
+    },
 }
 
 /// How to decode: size limits and the channel layout wanted.
@@ -41,7 +47,11 @@ pub struct DecodeOptions {
 impl Default for DecodeOptions {
     /// [`MAX_SIDE`], [`MAX_PIXELS`], native channels.
     fn default() -> Self {
-        Self { max_side: MAX_SIDE, max_pixels: MAX_PIXELS, grey: false }
+        Self {
+            max_side: MAX_SIDE,
+            max_pixels: MAX_PIXELS,
+            grey: false,
+        }
     }
 }
 
@@ -52,13 +62,22 @@ pub fn load(path: &Path) -> Result<Planar, DecodeError> {
 
 /// Reads and decodes an image file into a single grey channel (default limits).
 pub fn load_grey(path: &Path) -> Result<Planar, DecodeError> {
-    load_with(path, &DecodeOptions { grey: true, ..DecodeOptions::default() })
+    load_with(
+        path,
+        &DecodeOptions {
+            grey: true,
+            ..DecodeOptions::default()
+        },
+    )
 }
 
 /// Reads and decodes an image file with explicit options.
 pub fn load_with(path: &Path, opts: &DecodeOptions) -> Result<Planar, DecodeError> {
     let name = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| DecodeError::Io { path: name.clone(), source })?;
+    let bytes = std::fs::read(path).map_err(|source| DecodeError::Io {
+        path: name.clone(),
+        source,
+    })?;
     decode_with(&bytes, &name, opts)
 }
 
@@ -70,12 +89,17 @@ pub fn from_bytes(bytes: &[u8], name: &str) -> Result<Planar, DecodeError> {
 
 /// Decodes an encoded image held in memory with explicit options.
 pub fn decode_with(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Planar, DecodeError> {
-    let fmt = |reason: String| DecodeError::Format { path: name.to_string(), reason };
+    let fmt = |reason: String| DecodeError::Format {
+        path: name.to_string(),
+        reason,
+    };
     if bytes.is_empty() {
         return Err(fmt("empty data".into()));
     }
     let reader = || -> Result<ImageReader<Cursor<&[u8]>>, DecodeError> {
-        let r = ImageReader::new(Cursor::new(bytes)).with_guessed_format().map_err(|e| fmt(e.to_string()))?;
+        let r = ImageReader::new(Cursor::new(bytes))
+            .with_guessed_format()
+            .map_err(|e| fmt(e.to_string()))?;
         if r.format().is_none() {
             return Err(fmt("unrecognised image format".into()));
         }
@@ -126,7 +150,15 @@ pub fn to_planar(img: &DynamicImage, grey: bool) -> Planar {
 
 /// Splits interleaved samples (`stride` per pixel, the first `used` of them kept) into planes,
 /// multiplying by `k`; with `grey`, colour is reduced to luma.
-fn planes<T: Copy + Into<f32>>(raw: &[T], stride: usize, used: usize, w: usize, h: usize, k: f32, grey: bool) -> Planar {
+fn planes<T: Copy + Into<f32>>(
+    raw: &[T],
+    stride: usize,
+    used: usize,
+    w: usize,
+    h: usize,
+    k: f32,
+    grey: bool,
+) -> Planar {
     let n = w * h;
     let raw = &raw[..(n * stride).min(raw.len())];
     let out_ch = if grey { 1 } else { used };
