@@ -1,9 +1,12 @@
 //! Synthetic tracking accuracy: every paper variant on a rotating and a scaling textured target,
 //! scored with the exact IoU of rotated rectangles (polygon clipping).
 
+mod tracking_common;
+
 use ndarray::{Array3, ArrayView3};
+use tracking_common::iou;
 use rotrack::features::FeatureExtractor;
-use rotrack::geometry::{Point, RotatedRect, wrap_angle};
+use rotrack::geometry::{RotatedRect, wrap_angle};
 use rotrack::imaging::Planar;
 use rotrack::synth::{SynthConfig, generate};
 use rotrack::tracking::{Params, build_with};
@@ -45,49 +48,6 @@ impl FeatureExtractor for GreyHog {
             }
         }
     }
-}
-
-/// Area of a convex polygon (shoelace, absolute).
-fn area(p: &[Point]) -> f64 {
-    let n = p.len();
-    (0..n).map(|i| p[i].x * p[(i + 1) % n].y - p[(i + 1) % n].x * p[i].y).sum::<f64>().abs() / 2.0
-}
-
-/// Sutherland–Hodgman: `subject` clipped by the convex `clip` (both counter-clockwise or both clockwise).
-fn clip(subject: &[Point], clip: &[Point]) -> Vec<Point> {
-    let orient = {
-        let a = clip;
-        (a[1].x - a[0].x) * (a[2].y - a[0].y) - (a[1].y - a[0].y) * (a[2].x - a[0].x)
-    };
-    let mut out = subject.to_vec();
-    for k in 0..clip.len() {
-        let (a, b) = (clip[k], clip[(k + 1) % clip.len()]);
-        let side = |p: Point| ((b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x)) * orient.signum();
-        let input = std::mem::take(&mut out);
-        for i in 0..input.len() {
-            let (p, q) = (input[i], input[(i + 1) % input.len()]);
-            let (sp, sq) = (side(p), side(q));
-            if sp >= 0.0 {
-                out.push(p);
-            }
-            if (sp >= 0.0) != (sq >= 0.0) {
-                let t = sp / (sp - sq);
-                out.push(Point::new(p.x + t * (q.x - p.x), p.y + t * (q.y - p.y)));
-            }
-        }
-        if out.is_empty() {
-            break;
-        }
-    }
-    out
-}
-
-fn iou(a: &RotatedRect, b: &RotatedRect) -> f64 {
-    let (pa, pb) = (a.corners(), b.corners());
-    let inter = clip(&pa, &pb);
-    let i = if inter.len() >= 3 { area(&inter) } else { 0.0 };
-    let u = area(&pa) + area(&pb) - i;
-    if u > 0.0 { i / u } else { 0.0 }
 }
 
 #[test]
