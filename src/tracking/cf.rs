@@ -117,22 +117,37 @@ impl Tracker for CfTracker {
         let scales = scale_factors(p.scale.count, p.scale.step);
         let (ns, mid) = (scales.len(), scales.len() / 2);
         let (gh, gw) = (st.sampler.gh, st.sampler.gw);
-        // Every (rotation, scale) response; the best penalised peak per rotation.
+        // Responses per (rotation, scale): every pair, or (fast) the rotations at the current scale and
+        // then the scales at the winning rotation. The best penalised peak wins.
+        let pairs: Vec<(usize, usize)> = if p.rotation.scales_at_best_only && rotations.len() > 1 {
+            (0..rotations.len()).map(|ri| (ri, mid)).collect()
+        } else {
+            (0..rotations.len()).flat_map(|ri| (0..ns).map(move |si| (ri, si))).collect()
+        };
         let mut best: Option<(usize, usize, f64)> = None;
-        for (ri, &rot) in rotations.iter().enumerate() {
-            for (si, &s) in scales.iter().enumerate() {
-                let k = ri * ns + si;
-                st.sampler.spectra(frame, st.centre, st.angle + rot, st.scale * s, Some(&st.window), &mut st.spectra);
-                st.filter.respond(&st.spectra, &mut st.resp);
-                st.sampler.response(&mut st.resp, &mut st.maps[k]);
-                let peak = find_peak(&st.maps[k], gh, gw);
-                let mut score = peak.value as f64;
-                if si != mid {
-                    score *= p.scale.penalty;
-                }
-                // Prefer the unrotated sampling on ties.
-                if best.is_none_or(|b| score > b.2 || (score == b.2 && rot == 0.0)) {
-                    best = Some((ri, si, score));
+        let evaluate = |st: &mut State, ri: usize, si: usize, best: &mut Option<(usize, usize, f64)>| {
+            let (rot, s) = (rotations[ri], scales[si]);
+            let k = ri * ns + si;
+            st.sampler.spectra(frame, st.centre, st.angle + rot, st.scale * s, Some(&st.window), &mut st.spectra);
+            st.filter.respond(&st.spectra, &mut st.resp);
+            st.sampler.response(&mut st.resp, &mut st.maps[k]);
+            let peak = find_peak(&st.maps[k], gh, gw);
+            let mut score = peak.value as f64;
+            if si != mid {
+                score *= p.scale.penalty;
+            }
+            // Prefer the unrotated sampling on ties.
+            if best.is_none_or(|b| score > b.2 || (score == b.2 && rot == 0.0)) {
+                *best = Some((ri, si, score));
+            }
+        };
+        for &(ri, si) in &pairs {
+            evaluate(st, ri, si, &mut best);
+        }
+        if p.rotation.scales_at_best_only && rotations.len() > 1 {
+            if let Some((ri, _, _)) = best {
+                for si in (0..ns).filter(|&si| si != mid) {
+                    evaluate(st, ri, si, &mut best);
                 }
             }
         }

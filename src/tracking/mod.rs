@@ -1,4 +1,5 @@
-//! The tracking core: the [`Tracker`] trait, its estimate type, parameters and presets.
+//! The tracking core: the [`Tracker`] trait, its estimate type, parameters and presets, the two
+//! bases ([`cf`] CFNet-style, [`siamese`] SiamFC-style) and the D, S, R [`consistency`] pieces.
 
 pub mod cf;
 pub mod consistency;
@@ -15,7 +16,9 @@ use crate::imaging::Planar;
 /// What a tracker reports for a frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
-    /// The target as a rotated rectangle (angle 0 for presets without rotation estimation).
+    /// The target as a rotated rectangle. Presets without rotation estimation keep the angle the
+    /// tracker was initialised with (0 for an axis-aligned initial box): on VOT polygons that are
+    /// already rotated this overlaps better than an angle-0 box of the same size.
     pub region: RotatedRect,
     /// Confidence of this estimate, higher is better (the TraX `confidence` property).
     pub confidence: f64,

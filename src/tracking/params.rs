@@ -171,11 +171,15 @@ pub struct RotationParams {
     pub sigma: f64,
     /// Weight of the new angle: `angle = w·winner + (1−w)·previous`.
     pub damping: f64,
+    /// CFNet: try the rotations at the current scale only, then the scales at the winning rotation
+    /// (5 samples a frame instead of 9; the paper evaluates every pair).
+    #[serde(default)]
+    pub scales_at_best_only: bool,
 }
 
 impl Default for RotationParams {
     fn default() -> Self {
-        Self { enabled: true, step_deg: 8.0, range_deg: 60.0, nearest: 5, top: 3, sigma: 1.27, damping: 0.3 }
+        Self { enabled: true, step_deg: 8.0, range_deg: 60.0, nearest: 5, top: 3, sigma: 1.27, damping: 0.3, scales_at_best_only: false }
     }
 }
 
