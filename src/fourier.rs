@@ -96,19 +96,23 @@ impl Fft2 {
         for i in 0..h {
             self.row_in.copy_from_slice(&input[i * w..(i + 1) * w]);
             // Lengths are right by construction, so the transform cannot fail.
-            let _ = self.r2c.process_with_scratch(&mut self.row_in, &mut self.row_spec, &mut self.real_scratch);
+            let _ = self
+                .r2c
+                .process_with_scratch(&mut self.row_in, &mut self.row_spec, &mut self.real_scratch);
             for (k, v) in self.row_spec.iter().enumerate() {
                 spec[k * h + i] = *v;
             }
         }
-        self.col_fwd.process_with_scratch(&mut spec[..h * kw], &mut self.col_scratch);
+        self.col_fwd
+            .process_with_scratch(&mut spec[..h * kw], &mut self.col_scratch);
     }
 
     /// Inverse transform (normalised, so `inverse(forward(x)) = x`). `spec` is used as scratch.
     pub fn inverse(&mut self, spec: &mut [Complex32], out: &mut [f32]) {
         let (h, w, kw) = (self.h, self.w, self.kw);
         debug_assert!(out.len() >= h * w && spec.len() >= h * kw);
-        self.col_inv.process_with_scratch(&mut spec[..h * kw], &mut self.col_scratch);
+        self.col_inv
+            .process_with_scratch(&mut spec[..h * kw], &mut self.col_scratch);
         let norm = 1.0 / (h * w) as f32;
         for i in 0..h {
             for k in 0..kw {
@@ -119,7 +123,9 @@ impl Fft2 {
             if w % 2 == 0 {
                 self.row_spec[kw - 1].im = 0.0;
             }
-            let _ = self.c2r.process_with_scratch(&mut self.row_spec, &mut self.row_in, &mut self.real_scratch);
+            let _ = self
+                .c2r
+                .process_with_scratch(&mut self.row_spec, &mut self.row_in, &mut self.real_scratch);
             for (o, v) in out[i * w..(i + 1) * w].iter_mut().zip(&self.row_in) {
                 *o = v * norm;
             }
@@ -132,7 +138,9 @@ pub fn hann(n: usize) -> Vec<f32> {
     if n <= 2 {
         return vec![1.0; n];
     }
-    (0..n).map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos()) as f32).collect()
+    (0..n)
+        .map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos()) as f32)
+        .collect()
 }
 
 /// Row-major `h × w` 2-D Hann window (outer product).
@@ -274,12 +282,30 @@ pub fn find_peak(map: &[f32], h: usize, w: usize) -> Peak {
     let at = |i: usize, j: usize| map.get(i * w + j).copied().unwrap_or(0.0) as f64;
     let delta = |l: f64, c: f64, r: f64| {
         let den = l - 2.0 * c + r;
-        if den < 0.0 { (0.5 * (l - r) / den).clamp(-0.5, 0.5) } else { 0.0 }
+        if den < 0.0 {
+            (0.5 * (l - r) / den).clamp(-0.5, 0.5)
+        } else {
+            0.0
+        }
     };
     let c = at(row, col);
-    let dy = if h >= 3 { delta(at((row + h - 1) % h, col), c, at((row + 1) % h, col)) } else { 0.0 };
-    let dx = if w >= 3 { delta(at(row, (col + w - 1) % w), c, at(row, (col + 1) % w)) } else { 0.0 };
-    Peak { row, col, value: best.1, y: row as f64 + dy, x: col as f64 + dx }
+    let dy = if h >= 3 {
+        delta(at((row + h - 1) % h, col), c, at((row + 1) % h, col))
+    } else {
+        0.0
+    };
+    let dx = if w >= 3 {
+        delta(at(row, (col + w - 1) % w), c, at(row, (col + 1) % w))
+    } else {
+        0.0
+    };
+    Peak {
+        row,
+        col,
+        value: best.1,
+        y: row as f64 + dy,
+        x: col as f64 + dx,
+    }
 }
 
 /// Peak-to-sidelobe ratio: `(peak − mean) / std` of the map outside a `(2·exclude+1)²` window
@@ -307,7 +333,11 @@ pub fn psr(map: &[f32], h: usize, w: usize, peak: &Peak, exclude: usize) -> f64 
     }
     let mean = s / n as f64;
     let var = (s2 / n as f64 - mean * mean).max(0.0);
-    if var <= 1e-20 { 0.0 } else { (peak.value as f64 - mean) / var.sqrt() }
+    if var <= 1e-20 {
+        0.0
+    } else {
+        (peak.value as f64 - mean) / var.sqrt()
+    }
 }
 
 /// Average peak-to-correlation energy `|max − min|² / mean((r − min)²)` (0 for a flat map).
@@ -390,7 +420,11 @@ mod tests {
                         }
                     }
                 }
-                assert!((r[ty * w + tx] as f64 - d).abs() < 1e-3, "at {ty},{tx}: {} vs {d}", r[ty * w + tx]);
+                assert!(
+                    (r[ty * w + tx] as f64 - d).abs() < 1e-3,
+                    "at {ty},{tx}: {} vs {d}",
+                    r[ty * w + tx]
+                );
             }
         }
     }

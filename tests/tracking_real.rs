@@ -36,8 +36,14 @@ fn read_sequence(dir: &Path) -> Option<Sequence> {
             }
         })
         .collect();
-    let frames: Vec<PathBuf> = (1..=truth.len()).map(|i| dir.join("color").join(format!("{i:08}.jpg"))).collect();
-    Some(Sequence { name: dir.file_name()?.to_string_lossy().into_owned(), frames, truth })
+    let frames: Vec<PathBuf> = (1..=truth.len())
+        .map(|i| dir.join("color").join(format!("{i:08}.jpg")))
+        .collect();
+    Some(Sequence {
+        name: dir.file_name()?.to_string_lossy().into_owned(),
+        frames,
+        truth,
+    })
 }
 
 #[derive(Default, Clone)]
@@ -55,7 +61,10 @@ impl Stats {
     }
     fn auc(&self) -> f64 {
         let n = self.ious.len().max(1) as f64;
-        (0..=20).map(|k| self.ious.iter().filter(|&&v| v > k as f64 / 20.0).count() as f64 / n).sum::<f64>() / 21.0
+        (0..=20)
+            .map(|k| self.ious.iter().filter(|&&v| v > k as f64 / 20.0).count() as f64 / n)
+            .sum::<f64>()
+            / 21.0
     }
 }
 
@@ -73,7 +82,9 @@ fn run(params: &Params, seq: &Sequence, supervised: bool) -> Stats {
                 t += 1;
                 continue;
             };
-            let Some(r) = RotatedRect::from_polygon(poly) else { break };
+            let Some(r) = RotatedRect::from_polygon(poly) else {
+                break;
+            };
             let t0 = Instant::now();
             if tracker.initialize(&frame, r).is_err() {
                 break;
@@ -114,7 +125,11 @@ fn real_sequences_table() {
     let overrides = std::env::var("ROTRACK_SET").unwrap_or_default();
     let supervised = std::env::var("ROTRACK_SUPERVISED").map(|v| v != "0").unwrap_or(true);
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(&root)
-        .map(|d| d.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.is_dir()).collect())
+        .map(|d| {
+            d.filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.is_dir())
+                .collect()
+        })
         .unwrap_or_default();
     dirs.sort();
     let seqs: Vec<Sequence> = dirs.iter().filter_map(|d| read_sequence(d)).collect();
@@ -127,12 +142,17 @@ fn real_sequences_table() {
         let mut all = Stats::default();
         for seq in &seqs {
             let one = run(&params, seq, false);
-            let sup = if supervised { run(&params, seq, true) } else { Stats::default() };
+            let sup = if supervised {
+                run(&params, seq, true)
+            } else {
+                Stats::default()
+            };
             eprintln!(
-                "{preset:>12} {:<18} IoU {:.3} AUC {:.3} failures {:>2} fps {:>6.0}",
+                "{preset:>12} {:<18} IoU {:.3} AUC {:.3} zero-IoU {:>4} failures {:>2} fps {:>6.0}",
                 seq.name,
                 one.mean(),
                 one.auc(),
+                one.ious.iter().filter(|&&v| v <= 0.0).count(),
                 sup.failures,
                 one.tracked_frames as f64 / one.track_secs.max(1e-9)
             );
@@ -143,9 +163,10 @@ fn real_sequences_table() {
             all.tracked_frames += one.tracked_frames;
         }
         eprintln!(
-            "TOTAL {preset} {overrides}: mean IoU {:.3} AUC {:.3} failures {} fps {:.0} (with decoding {:.0})",
+            "TOTAL {preset} {overrides}: mean IoU {:.3} AUC {:.3} zero-IoU frames {} supervised failures {} fps {:.0} (with decoding {:.0})",
             all.mean(),
             all.auc(),
+            all.ious.iter().filter(|&&v| v <= 0.0).count(),
             all.failures,
             all.tracked_frames as f64 / all.track_secs.max(1e-9),
             all.tracked_frames as f64 / all.total_secs.max(1e-9)

@@ -4,12 +4,12 @@
 mod tracking_common;
 
 use ndarray::{Array3, ArrayView3};
-use tracking_common::iou;
 use rotrack::features::FeatureExtractor;
 use rotrack::geometry::{RotatedRect, wrap_angle};
 use rotrack::imaging::Planar;
 use rotrack::synth::{SynthConfig, generate};
 use rotrack::tracking::{Params, build_with};
+use tracking_common::iou;
 
 /// Frames and truth of a synthetic sequence.
 fn sequence(cfg: &SynthConfig) -> Vec<(Planar, RotatedRect)> {
@@ -82,14 +82,26 @@ fn run(preset: &str, seq: &[(Planar, RotatedRect)]) -> Score {
         let d = wrap_angle(e.region.angle - truth.angle).abs();
         angs += d.min(std::f64::consts::PI - d).to_degrees();
         if std::env::var("TRACE").is_ok() {
-            eprintln!("{:.1} {:.1} {:.3}", truth.angle.to_degrees(), e.region.angle.to_degrees(), e.confidence);
+            eprintln!(
+                "{:.1} {:.1} {:.3}",
+                truth.angle.to_degrees(),
+                e.region.angle.to_degrees(),
+                e.confidence
+            );
         }
         size_ratio.push((e.region.w * e.region.h / (truth.w * truth.h)).sqrt());
     }
     let n = (seq.len() - 1) as f64;
-    let s = Score { iou: ious / n, angle_err_deg: angs / n, size_ratio };
+    let s = Score {
+        iou: ious / n,
+        angle_err_deg: angs / n,
+        size_ratio,
+    };
     let worst = s.size_ratio.iter().map(|r| (r - 1.0).abs()).fold(0.0, f64::max);
-    eprintln!("{preset}: mean IoU {:.3}, angle error {:.2}°, worst size error {:.3}", s.iou, s.angle_err_deg, worst);
+    eprintln!(
+        "{preset}: mean IoU {:.3}, angle error {:.2}°, worst size error {:.3}",
+        s.iou, s.angle_err_deg, worst
+    );
     s
 }
 
@@ -111,8 +123,12 @@ fn scale_change_is_followed() {
     let cfg = SynthConfig::scaling();
     let seq = sequence(&cfg);
     // Frames where the true scale is largest and smallest (1.3 and 0.7).
-    let peak = (0..seq.len()).max_by(|a, b| seq[*a].1.w.total_cmp(&seq[*b].1.w)).unwrap();
-    let trough = (0..seq.len()).min_by(|a, b| seq[*a].1.w.total_cmp(&seq[*b].1.w)).unwrap();
+    let peak = (0..seq.len())
+        .max_by(|a, b| seq[*a].1.w.total_cmp(&seq[*b].1.w))
+        .unwrap();
+    let trough = (0..seq.len())
+        .min_by(|a, b| seq[*a].1.w.total_cmp(&seq[*b].1.w))
+        .unwrap();
     for preset in ["cfnet-ds", "cfnet-dsr", "siamfc-ds", "siamfc-dsr"] {
         let s = run(preset, &seq);
         assert!(s.iou >= 0.6, "{preset}: mean IoU {}", s.iou);

@@ -40,7 +40,11 @@ pub struct CfTracker {
 impl CfTracker {
     /// A tracker with the given parameters and feature extractor.
     pub fn new(params: &Params, extractor: Box<dyn FeatureExtractor>) -> Self {
-        Self { params: params.clone(), extractor: Some(extractor), state: None }
+        Self {
+            params: params.clone(),
+            extractor: Some(extractor),
+            state: None,
+        }
     }
 
     fn rotations(&self) -> Vec<f64> {
@@ -106,14 +110,21 @@ impl Tracker for CfTracker {
             displacement,
             sampler,
         });
-        Ok(Estimate { region: target, confidence: 1.0, lost: false })
+        Ok(Estimate {
+            region: target,
+            confidence: 1.0,
+            lost: false,
+        })
     }
 
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {
         check_frame(frame)?;
         let rotations = self.rotations();
         let p = &self.params;
-        let st = self.state.as_mut().ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
+        let st = self
+            .state
+            .as_mut()
+            .ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
         let scales = scale_factors(p.scale.count, p.scale.step);
         let (ns, mid) = (scales.len(), scales.len() / 2);
         let (gh, gw) = (st.sampler.gh, st.sampler.gw);
@@ -122,13 +133,22 @@ impl Tracker for CfTracker {
         let pairs: Vec<(usize, usize)> = if p.rotation.scales_at_best_only && rotations.len() > 1 {
             (0..rotations.len()).map(|ri| (ri, mid)).collect()
         } else {
-            (0..rotations.len()).flat_map(|ri| (0..ns).map(move |si| (ri, si))).collect()
+            (0..rotations.len())
+                .flat_map(|ri| (0..ns).map(move |si| (ri, si)))
+                .collect()
         };
         let mut best: Option<(usize, usize, f64)> = None;
         let evaluate = |st: &mut State, ri: usize, si: usize, best: &mut Option<(usize, usize, f64)>| {
             let (rot, s) = (rotations[ri], scales[si]);
             let k = ri * ns + si;
-            st.sampler.spectra(frame, st.centre, st.angle + rot, st.scale * s, Some(&st.window), &mut st.spectra);
+            st.sampler.spectra(
+                frame,
+                st.centre,
+                st.angle + rot,
+                st.scale * s,
+                Some(&st.window),
+                &mut st.spectra,
+            );
             st.filter.respond(&st.spectra, &mut st.resp);
             st.sampler.response(&mut st.resp, &mut st.maps[k]);
             let peak = find_peak(&st.maps[k], gh, gw);
@@ -184,10 +204,21 @@ impl Tracker for CfTracker {
             st.angle = wrap_angle(st.angle + rotation);
             let lr = p.scale.learning_rate;
             st.scale = (st.scale * ((1.0 - lr) + lr * scales[si])).clamp(p.scale.min, p.scale.max);
-            st.sampler.spectra(frame, st.centre, st.angle, st.scale, Some(&st.window), &mut st.spectra);
+            st.sampler
+                .spectra(frame, st.centre, st.angle, st.scale, Some(&st.window), &mut st.spectra);
             st.filter.train(&st.spectra, p.filter.learning_rate);
         }
-        let region = RotatedRect::new(st.centre.x, st.centre.y, st.size.0 * st.scale, st.size.1 * st.scale, st.angle);
-        Ok(Estimate { region, confidence, lost })
+        let region = RotatedRect::new(
+            st.centre.x,
+            st.centre.y,
+            st.size.0 * st.scale,
+            st.size.1 * st.scale,
+            st.angle,
+        );
+        Ok(Estimate {
+            region,
+            confidence,
+            lost,
+        })
     }
 }

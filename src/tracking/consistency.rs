@@ -17,7 +17,10 @@ pub struct DisplacementParams {
 
 impl Default for DisplacementParams {
     fn default() -> Self {
-        Self { w_angle: 0.105, w_dist: 0.202 }
+        Self {
+            w_angle: 0.105,
+            w_dist: 0.202,
+        }
     }
 }
 
@@ -35,7 +38,11 @@ pub struct Displacement {
 
 impl Displacement {
     pub fn new(p: DisplacementParams) -> Self {
-        Self { params: p, centre: None, motion: None }
+        Self {
+            params: p,
+            centre: None,
+            motion: None,
+        }
     }
 
     /// Forgets the motion history and restarts from `centre`.
@@ -84,11 +91,17 @@ impl Displacement {
 /// A non-positive or non-finite σ gives a one-hot weight at the index nearest μ.
 pub fn gaussian_weights(n: usize, centre: f64, sigma: f64) -> Vec<f64> {
     if !(sigma > 0.0 && sigma.is_finite()) {
-        let k = if centre.is_finite() { centre.round().clamp(0.0, n.saturating_sub(1) as f64) as usize } else { 0 };
+        let k = if centre.is_finite() {
+            centre.round().clamp(0.0, n.saturating_sub(1) as f64) as usize
+        } else {
+            0
+        };
         return (0..n).map(|i| if i == k { 1.0 } else { 0.0 }).collect();
     }
     let norm = 1.0 / ((2.0 * std::f64::consts::PI).sqrt() * sigma);
-    (0..n).map(|i| (-((i as f64 - centre) / sigma).powi(2)).exp() * norm).collect()
+    (0..n)
+        .map(|i| (-((i as f64 - centre) / sigma).powi(2)).exp() * norm)
+        .collect()
 }
 
 /// Weighted average `out = Σ w_i·map_i / Σ w_i` of equally shaped maps. Maps whose shape differs from
@@ -121,7 +134,11 @@ pub fn fuse_maps(maps: &[ArrayView2<f32>], weights: &[f64], out: &mut Array2<f32
 /// R: the indices of the `k` bank angles nearest `current` (wrap-aware), ordered by their signed
 /// angular offset from `current` (so neighbours in the result are neighbours in angle).
 pub fn nearest_angles(bank: &[f64], current: f64, k: usize) -> Vec<usize> {
-    let mut idx: Vec<(usize, f64)> = bank.iter().enumerate().map(|(i, &a)| (i, wrap_angle(a - current))).collect();
+    let mut idx: Vec<(usize, f64)> = bank
+        .iter()
+        .enumerate()
+        .map(|(i, &a)| (i, wrap_angle(a - current)))
+        .collect();
     idx.sort_by(|a, b| a.1.abs().total_cmp(&b.1.abs()).then(a.0.cmp(&b.0)));
     idx.truncate(k);
     idx.sort_by(|a, b| a.1.total_cmp(&b.1));
@@ -179,7 +196,10 @@ mod tests {
 
     #[test]
     fn constant_motion_is_kept_and_changes_are_damped() {
-        let p = DisplacementParams { w_angle: 0.5, w_dist: 0.5 };
+        let p = DisplacementParams {
+            w_angle: 0.5,
+            w_dist: 0.5,
+        };
         let mut d = Displacement::new(p);
         d.reset(Point::new(0.0, 0.0));
         d.apply(Point::new(2.0, 0.0));
@@ -193,7 +213,10 @@ mod tests {
 
     #[test]
     fn direction_blend_is_wrap_safe_at_pi() {
-        let p = DisplacementParams { w_angle: 0.5, w_dist: 0.0 };
+        let p = DisplacementParams {
+            w_angle: 0.5,
+            w_dist: 0.0,
+        };
         let mut d = Displacement::new(p);
         d.reset(Point::new(0.0, 0.0));
         // Motion at +170°.
@@ -209,7 +232,10 @@ mod tests {
 
     #[test]
     fn zero_motion_keeps_previous_direction_and_decays() {
-        let p = DisplacementParams { w_angle: 0.1, w_dist: 0.2 };
+        let p = DisplacementParams {
+            w_angle: 0.1,
+            w_dist: 0.2,
+        };
         let mut d = Displacement::new(p);
         d.reset(Point::new(0.0, 0.0));
         d.apply(Point::new(5.0, 0.0));
@@ -274,7 +300,11 @@ mod tests {
     #[test]
     fn pick_candidate_prefers_score_per_displacement() {
         let prev = Point::new(0.0, 0.0);
-        let c = [(Point::new(10.0, 0.0), 1.0), (Point::new(2.0, 0.0), 0.5), (Point::new(0.0, 0.0), f64::NAN)];
+        let c = [
+            (Point::new(10.0, 0.0), 1.0),
+            (Point::new(2.0, 0.0), 0.5),
+            (Point::new(0.0, 0.0), f64::NAN),
+        ];
         assert_eq!(pick_candidate(&c, prev), 1);
         // Zero displacement is guarded (floored at one pixel), not infinite.
         let c = [(Point::new(0.0, 0.0), 0.1), (Point::new(0.5, 0.0), 0.2)];

@@ -56,7 +56,12 @@ pub fn build_with(params: &Params, extractor: Box<dyn FeatureExtractor>) -> Box<
 /// Builds the tracker that `params` describe, with the hand-crafted features they name.
 pub fn build(params: &Params) -> Result<Box<dyn Tracker>, TrackError> {
     let f = &params.features;
-    let cfg = crate::features::FeatureConfig { fhog: f.fhog, grey: f.grey, colour: f.colour, cell: f.cell };
+    let cfg = crate::features::FeatureConfig {
+        fhog: f.fhog,
+        grey: f.grey,
+        colour: f.colour,
+        cell: f.cell,
+    };
     let extractor = crate::features::HandCrafted::new(&cfg).map_err(|e| TrackError::Unavailable(e.to_string()))?;
     Ok(build_with(params, Box::new(extractor)))
 }

@@ -42,7 +42,12 @@ pub struct FeatureParams {
 
 impl Default for FeatureParams {
     fn default() -> Self {
-        Self { fhog: true, grey: true, colour: true, cell: 4 }
+        Self {
+            fhog: true,
+            grey: true,
+            colour: true,
+            cell: 4,
+        }
     }
 }
 
@@ -60,7 +65,11 @@ pub struct WindowParams {
 
 impl Default for WindowParams {
     fn default() -> Self {
-        Self { padding: 2.5, cells: 36, max_cells: 64 }
+        Self {
+            padding: 2.5,
+            cells: 36,
+            max_cells: 64,
+        }
     }
 }
 
@@ -78,7 +87,11 @@ pub struct FilterParams {
 
 impl Default for FilterParams {
     fn default() -> Self {
-        Self { lambda: 1e-3, sigma: 0.1, learning_rate: 0.015 }
+        Self {
+            lambda: 1e-3,
+            sigma: 0.1,
+            learning_rate: 0.015,
+        }
     }
 }
 
@@ -94,7 +107,10 @@ pub struct SiameseParams {
 
 impl Default for SiameseParams {
     fn default() -> Self {
-        Self { context: 0.5, window_influence: 0.2 }
+        Self {
+            context: 0.5,
+            window_influence: 0.2,
+        }
     }
 }
 
@@ -149,7 +165,11 @@ pub struct DisplacementStage {
 
 impl Default for DisplacementStage {
     fn default() -> Self {
-        Self { enabled: true, w_angle: 0.105, w_dist: 0.202 }
+        Self {
+            enabled: true,
+            w_angle: 0.105,
+            w_dist: 0.202,
+        }
     }
 }
 
@@ -179,7 +199,16 @@ pub struct RotationParams {
 
 impl Default for RotationParams {
     fn default() -> Self {
-        Self { enabled: true, step_deg: 8.0, range_deg: 60.0, nearest: 5, top: 3, sigma: 1.27, damping: 0.3, scales_at_best_only: false }
+        Self {
+            enabled: true,
+            step_deg: 8.0,
+            range_deg: 60.0,
+            nearest: 5,
+            top: 3,
+            sigma: 1.27,
+            damping: 0.3,
+            scales_at_best_only: false,
+        }
     }
 }
 
@@ -230,12 +259,24 @@ pub struct Params {
 }
 
 /// Names of the built-in presets.
-pub const PRESETS: &[&str] =
-    &["default", "siamfc", "siamfc-d", "siamfc-ds", "siamfc-dsr", "cfnet", "cfnet-d", "cfnet-ds", "cfnet-dsr"];
+pub const PRESETS: &[&str] = &[
+    "default",
+    "siamfc",
+    "siamfc-d",
+    "siamfc-ds",
+    "siamfc-dsr",
+    "cfnet",
+    "cfnet-d",
+    "cfnet-ds",
+    "cfnet-dsr",
+];
 
 /// A paper variant: base plus which of D, S, R are on.
 fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
-    let mut p = Params { base, ..Params::default() };
+    let mut p = Params {
+        base,
+        ..Params::default()
+    };
     p.displacement.enabled = d;
     p.scale.consistency = s;
     p.rotation.enabled = r;
@@ -260,7 +301,13 @@ impl Params {
     /// The parameters of a named preset.
     pub fn preset(name: &str) -> Result<Self, ParamError> {
         match name {
-            "default" => Ok(Self::default()),
+            "default" => {
+                // cfnet-dsr with the fast rotation search and a smaller grid.
+                let mut p = Self::default();
+                p.rotation.scales_at_best_only = true;
+                p.window.cells = 32;
+                Ok(p)
+            }
             "siamfc" => Ok(variant(Base::Siamfc, false, false, false)),
             "siamfc-d" => Ok(variant(Base::Siamfc, true, false, false)),
             "siamfc-ds" => Ok(variant(Base::Siamfc, true, true, false)),
@@ -289,7 +336,10 @@ impl Params {
     /// Sets one parameter by dotted path. The value is read as JSON when it parses (numbers,
     /// booleans, arrays) and as a string otherwise.
     pub fn set(&mut self, key: &str, value: &str) -> Result<(), ParamError> {
-        let unknown = || ParamError::UnknownKey { key: key.to_string(), valid: self.keys() };
+        let unknown = || ParamError::UnknownKey {
+            key: key.to_string(),
+            valid: self.keys(),
+        };
         let mut tree = serde_json::to_value(&*self).map_err(|_| unknown())?;
         let mut slot = &mut tree;
         for part in key.split('.') {
@@ -315,7 +365,11 @@ fn collect_keys(v: &Value, prefix: &str, out: &mut Vec<String>) {
     match v {
         Value::Object(map) => {
             for (k, child) in map {
-                let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                let path = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
                 collect_keys(child, &path, out);
             }
         }

@@ -94,7 +94,12 @@ impl Sampler {
         if self.patch.dim().0 != fc {
             self.patch = Planar::zeros((fc, self.gh * self.cell, self.gw * self.cell));
         }
-        let warp = Warp { cx: centre.x, cy: centre.y, angle, scale: self.base_scale * scale };
+        let warp = Warp {
+            cx: centre.x,
+            cy: centre.y,
+            angle,
+            scale: self.base_scale * scale,
+        };
         sample_into(frame.view(), &warp, &mut self.patch);
         self.extractor.extract(self.patch.view(), &mut self.feat);
         &self.feat
@@ -149,7 +154,10 @@ impl Sampler {
 /// Keeps a centre inside the frame.
 pub fn clamp_to_frame(p: Point, frame: &Planar) -> Point {
     let (_, h, w) = frame.dim();
-    Point::new(p.x.clamp(0.0, (w.max(1) - 1) as f64), p.y.clamp(0.0, (h.max(1) - 1) as f64))
+    Point::new(
+        p.x.clamp(0.0, (w.max(1) - 1) as f64),
+        p.y.clamp(0.0, (h.max(1) - 1) as f64),
+    )
 }
 
 /// Refuses empty frames and frames with values that cannot be sampled.

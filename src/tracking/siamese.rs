@@ -55,7 +55,11 @@ pub struct SiamTracker {
 impl SiamTracker {
     /// A tracker with the given parameters and feature extractor.
     pub fn new(params: &Params, extractor: Box<dyn FeatureExtractor>) -> Self {
-        Self { params: params.clone(), extractor: Some(extractor), state: None }
+        Self {
+            params: params.clone(),
+            extractor: Some(extractor),
+            state: None,
+        }
     }
 
     fn bank(&self) -> Vec<f64> {
@@ -78,7 +82,10 @@ fn centre_channels(feat: &mut ndarray::Array3<f32>, mask: Option<&[f32]>) {
     for mut chan in feat.axis_iter_mut(Axis(0)) {
         let mean = match mask {
             Some(m) => {
-                let (s, n) = chan.iter().zip(m).fold((0f64, 0f64), |(s, n), (v, w)| (s + (v * w) as f64, n + *w as f64));
+                let (s, n) = chan
+                    .iter()
+                    .zip(m)
+                    .fold((0f64, 0f64), |(s, n), (v, w)| (s + (v * w) as f64, n + *w as f64));
                 if n > 0.0 { (s / n) as f32 } else { 0.0 }
             }
             None => chan.mean().unwrap_or(0.0),
@@ -126,7 +133,10 @@ impl Tracker for SiamTracker {
         let n = gh * gw;
         // Exemplar mask: target plus context, centred in the grid.
         let ctx = p.siamese.context.max(0.0) * (target.w + target.h) / 2.0;
-        let (mw, mh) = ((target.w + ctx) / sampler.cell_pixels(), (target.h + ctx) / sampler.cell_pixels());
+        let (mw, mh) = (
+            (target.w + ctx) / sampler.cell_pixels(),
+            (target.h + ctx) / sampler.cell_pixels(),
+        );
         let (cy, cx) = ((gh as f64 - 1.0) / 2.0, (gw as f64 - 1.0) / 2.0);
         let mut mask_real = vec![0.0f32; n];
         for i in 0..gh {
@@ -145,7 +155,12 @@ impl Tracker for SiamTracker {
             centre_channels(&mut feat, Some(&mask_real));
             let norm: f64 = feat
                 .axis_iter(Axis(0))
-                .map(|c| c.iter().zip(&mask_real).map(|(v, m)| ((v * m) as f64).powi(2)).sum::<f64>())
+                .map(|c| {
+                    c.iter()
+                        .zip(&mask_real)
+                        .map(|(v, m)| ((v * m) as f64).powi(2))
+                        .sum::<f64>()
+                })
                 .sum::<f64>()
                 .sqrt();
             let inv = if norm > 1e-12 { (1.0 / norm) as f32 } else { 0.0 };
@@ -198,20 +213,30 @@ impl Tracker for SiamTracker {
             displacement,
             sampler,
         });
-        Ok(Estimate { region: target, confidence: 1.0, lost: false })
+        Ok(Estimate {
+            region: target,
+            confidence: 1.0,
+            lost: false,
+        })
     }
 
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {
         check_frame(frame)?;
         let p = &self.params;
-        let st = self.state.as_mut().ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
+        let st = self
+            .state
+            .as_mut()
+            .ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
         let scales = scale_factors(p.scale.count, p.scale.step);
         let (ns, mid) = (scales.len(), scales.len() / 2);
         let (gh, gw) = (st.sampler.gh, st.sampler.gw);
         let n = gh * gw;
         // Search features per scale, their spectra and local energies.
         for (si, &s) in scales.iter().enumerate() {
-            let mut feat = st.sampler.features(frame, st.centre, st.base_angle, st.scale * s).clone();
+            let mut feat = st
+                .sampler
+                .features(frame, st.centre, st.base_angle, st.scale * s)
+                .clone();
             centre_channels(&mut feat, None);
             st.real.iter_mut().for_each(|v| *v = 0.0);
             for (c, spec) in st.search[si].iter_mut().enumerate() {
@@ -286,7 +311,11 @@ impl Tracker for SiamTracker {
             candidates.push((Point::new(st.centre.x + ox, st.centre.y + oy), peak.value as f64));
             peaks.push(conf);
         }
-        let c = if candidates.len() > 1 { pick_candidate(&candidates, st.centre) } else { 0 };
+        let c = if candidates.len() > 1 {
+            pick_candidate(&candidates, st.centre)
+        } else {
+            0
+        };
         let (Some(&t), Some(&(measured, _)), Some(&confidence)) = (order.get(c), candidates.get(c), peaks.get(c))
         else {
             return Err(TrackError::Unavailable("no response".into()));
@@ -321,6 +350,10 @@ impl Tracker for SiamTracker {
             st.size.1 * st.scale,
             wrap_angle(st.base_angle + st.angle),
         );
-        Ok(Estimate { region, confidence, lost })
+        Ok(Estimate {
+            region,
+            confidence,
+            lost,
+        })
     }
 }

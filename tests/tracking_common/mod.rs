@@ -8,7 +8,11 @@ pub fn area(p: &[Point]) -> f64 {
     if n < 3 {
         return 0.0;
     }
-    (0..n).map(|i| p[i].x * p[(i + 1) % n].y - p[(i + 1) % n].x * p[i].y).sum::<f64>().abs() / 2.0
+    (0..n)
+        .map(|i| p[i].x * p[(i + 1) % n].y - p[(i + 1) % n].x * p[i].y)
+        .sum::<f64>()
+        .abs()
+        / 2.0
 }
 
 /// `subject` clipped by the convex polygon `clip` (either orientation).
@@ -50,6 +54,7 @@ pub fn iou_poly(est: &RotatedRect, truth: &[Point]) -> f64 {
 }
 
 /// Intersection over union of two rotated rectangles.
+#[allow(dead_code)] // used by tracking_synth, not by tracking_real
 pub fn iou(a: &RotatedRect, b: &RotatedRect) -> f64 {
     iou_poly(a, &b.corners())
 }
