@@ -138,3 +138,19 @@ fn scale_change_is_followed() {
         }
     }
 }
+
+#[test]
+fn default_preset_with_hand_crafted_features_follows_rotation_and_scale() {
+    for cfg in [SynthConfig::rotating(), SynthConfig::scaling()] {
+        let seq = sequence(&cfg);
+        let mut tracker = rotrack::tracking::build(&Params::preset("default").unwrap()).unwrap();
+        tracker.initialize(&seq[0].0, seq[0].1).unwrap();
+        let mut total = 0.0;
+        for (frame, truth) in &seq[1..] {
+            total += iou(&tracker.update(frame).unwrap().region, truth);
+        }
+        let mean = total / (seq.len() - 1) as f64;
+        eprintln!("default on {}: mean IoU {mean:.3}", cfg.name);
+        assert!(mean >= 0.7, "default on {}: mean IoU {mean}", cfg.name);
+    }
+}
