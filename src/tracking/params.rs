@@ -301,13 +301,9 @@ impl Params {
     /// The parameters of a named preset.
     pub fn preset(name: &str) -> Result<Self, ParamError> {
         match name {
-            "default" => {
-                // cfnet-dsr with the fast rotation search and a smaller grid.
-                let mut p = Self::default();
-                p.rotation.scales_at_best_only = true;
-                p.window.cells = 32;
-                Ok(p)
-            }
+            // The full cfnet-dsr search measured best on the 20 real sequences (one-pass AUC 0.605
+            // against 0.562 with `rotation.scales_at_best_only = true` and `window.cells = 32`).
+            "default" => Ok(Self::default()),
             "siamfc" => Ok(variant(Base::Siamfc, false, false, false)),
             "siamfc-d" => Ok(variant(Base::Siamfc, true, false, false)),
             "siamfc-ds" => Ok(variant(Base::Siamfc, true, true, false)),
