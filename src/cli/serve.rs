@@ -1,10 +1,156 @@
-//! `rotrack serve`.
+//! `rotrack serve`: runs the TraX server over stdin/stdout, or over TCP when `TRAX_SOCKET` is
+//! set, with trackers built by the tracking core from a preset, `--set` overrides and the
+//! objects' TraX properties.
+
+use crate::tracking::{self, Params};
+use crate::trax::region::OutputKind;
+use crate::trax::server::{self, Config, ParamsFactory, Version, exit};
+use crate::trax::transport::{self, RetryPolicy};
+use anyhow::Context;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
 
 /// Arguments of `rotrack serve`.
 #[derive(Debug, clap::Args)]
-pub struct ServeArgs {}
+pub struct ServeArgs {
+    /// Tracker preset.
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+    /// Override a tracker parameter (dotted key), repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// TraX protocol version to announce (4: multi-object capable; 3: legacy single object).
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u8).range(3..=4))]
+    pub trax_version: u8,
+    /// Do not announce or accept several objects (v4).
+    #[arg(long)]
+    pub single_object: bool,
+    /// Region kind of the replies: `auto` answers in the kind each object was given.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub output: OutputArg,
+    /// `trax.name` announced in the hello.
+    #[arg(long, default_value = "rotrack")]
+    pub name: String,
+    /// Log filter (e.g. `warn`, `debug`, `rotrack=trace`); default `warn`, or `RUST_LOG` if set.
+    #[arg(long)]
+    pub log_level: Option<String>,
+    /// Append logs to this file instead of stderr.
+    #[arg(long)]
+    pub log_file: Option<PathBuf>,
+    /// Socket mode: give up connecting to the client after this many seconds.
+    #[arg(long, default_value_t = 30.0)]
+    pub connect_timeout: f64,
+    /// Socket mode: milliseconds between connection attempts.
+    #[arg(long, default_value_t = 200)]
+    pub connect_interval_ms: u64,
+}
 
-/// Runs `rotrack serve`.
-pub fn run(_args: ServeArgs) -> anyhow::Result<i32> {
-    anyhow::bail!("'rotrack serve' is not built yet")
+/// Region kind of the replies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OutputArg {
+    Auto,
+    Rectangle,
+    Polygon,
+}
+
+/// Runs `rotrack serve`; returns the exit status documented in `protocol/README.md`.
+pub fn run(args: ServeArgs) -> anyhow::Result<i32> {
+    init_logging(&args)?;
+    let mut params = Params::preset(&args.preset)?;
+    for kv in &args.set {
+        let (k, v) = kv.split_once('=').with_context(|| format!("--set '{kv}': expected KEY=VALUE"))?;
+        params.set(k.trim(), v.trim())?;
+    }
+    if !(args.connect_timeout.is_finite() && args.connect_timeout >= 0.0) {
+        anyhow::bail!("--connect-timeout must be a non-negative number of seconds");
+    }
+    let config = Config {
+        version: if args.trax_version == 3 { Version::V3 } else { Version::V4 },
+        multiobject: !args.single_object,
+        name: args.name.clone(),
+        output: match args.output {
+            OutputArg::Auto => None,
+            OutputArg::Rectangle => Some(OutputKind::Rectangle),
+            OutputArg::Polygon => Some(OutputKind::Polygon),
+        },
+        ..Config::default()
+    };
+    let retry = RetryPolicy {
+        interval: Duration::from_millis(args.connect_interval_ms.max(1)),
+        timeout: Duration::from_secs_f64(args.connect_timeout),
+    };
+    let factory = Arc::new(ParamsFactory::new(params, tracking::build));
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let code = rt.block_on(serve(config, factory, retry));
+    // stdin is read on a blocking thread that cannot be cancelled: do not wait for it.
+    rt.shutdown_background();
+    Ok(code)
+}
+
+async fn serve(config: Config, factory: Arc<ParamsFactory>, retry: RetryPolicy) -> i32 {
+    // Register the handlers before the hello so an early signal is not lost.
+    let shutdown = shutdown_signal();
+    let port = match transport::socket_port_from_env() {
+        Ok(p) => p,
+        Err(e) => {
+            tracing::error!("{e}");
+            return exit::CONNECTION;
+        }
+    };
+    let outcome = match port {
+        Some(port) => match transport::connect(port, retry).await {
+            Ok(stream) => {
+                let (r, w) = stream.into_split();
+                server::run(r, w, factory, config, shutdown).await
+            }
+            Err(e) => {
+                tracing::error!("{e}");
+                return exit::CONNECTION;
+            }
+        },
+        None => server::run(tokio::io::stdin(), tokio::io::stdout(), factory, config, shutdown).await,
+    };
+    tracing::debug!("session ended: {outcome:?}");
+    outcome.exit_code()
+}
+
+/// Completes with the signal's name on SIGTERM or SIGINT (never, if handlers cannot be set).
+fn shutdown_signal() -> impl std::future::Future<Output = &'static str> {
+    use tokio::signal::unix::{SignalKind, signal};
+    let term = signal(SignalKind::terminate());
+    let int = signal(SignalKind::interrupt());
+    async move {
+        match (term, int) {
+            (Ok(mut term), Ok(mut int)) => tokio::select! {
+                _ = term.recv() => "SIGTERM",
+                _ = int.recv() => "SIGINT",
+            },
+            (Err(e), _) | (_, Err(e)) => {
+                tracing::warn!("cannot install signal handlers: {e}");
+                std::future::pending().await
+            }
+        }
+    }
+}
+
+fn init_logging(args: &ServeArgs) -> anyhow::Result<()> {
+    use tracing_subscriber::EnvFilter;
+    let filter = match &args.log_level {
+        Some(l) => EnvFilter::try_new(l).with_context(|| format!("--log-level '{l}'"))?,
+        None => EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("warn")),
+    };
+    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_ansi(false).with_target(false);
+    let res = match &args.log_file {
+        Some(path) => {
+            let file = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(path)
+                .with_context(|| format!("cannot open log file {}", path.display()))?;
+            builder.with_writer(std::sync::Mutex::new(file)).try_init()
+        }
+        None => builder.with_writer(std::io::stderr).try_init(),
+    };
+    res.map_err(|e| anyhow::anyhow!("cannot set up logging: {e}"))
 }
