@@ -33,7 +33,11 @@ struct Echo {
 
 impl Echo {
     fn check(frame: &Planar) -> Result<(), TrackError> {
-        if frame.shape() == [3, 48, 64] { Ok(()) } else { Err(TrackError::BadFrame(format!("shape {:?}", frame.shape()))) }
+        if frame.shape() == [3, 48, 64] {
+            Ok(())
+        } else {
+            Err(TrackError::BadFrame(format!("shape {:?}", frame.shape())))
+        }
     }
 }
 

@@ -93,7 +93,8 @@ impl ImageRef {
         match self {
             ImageRef::Path(p) => {
                 let name = p.display().to_string();
-                let bytes = std::fs::read(p).map_err(|source| decode::DecodeError::Io { path: name.clone(), source })?;
+                let bytes =
+                    std::fs::read(p).map_err(|source| decode::DecodeError::Io { path: name.clone(), source })?;
                 decode_checked(&bytes, &name)
             }
             ImageRef::Buffer { mime, data } => decode_checked(data, &format!("data:{mime}")),
@@ -146,12 +147,7 @@ fn parse_memory(rest: &str) -> Result<ImageRef, ImageError> {
     }
     let data = B64.decode(b64.trim()).map_err(|e| bad(format!("invalid base64: {e}")))?;
     if data.len() as u64 != expected {
-        return Err(bad(format!(
-            "{}x{} {f} needs {expected} bytes, got {}",
-            width,
-            height,
-            data.len()
-        )));
+        return Err(bad(format!("{}x{} {f} needs {expected} bytes, got {}", width, height, data.len())));
     }
     Ok(ImageRef::Memory { width, height, format, data })
 }
@@ -235,7 +231,9 @@ mod tests {
         assert_eq!((g[[0, 1, 0]], g[[2, 1, 0]]), (200.0, 200.0));
         let g16 = load(&format!("image:1;1;gray16;{}", B64.encode(65535u16.to_le_bytes()))).unwrap();
         assert_eq!(g16[[1, 0, 0]], 255.0);
-        for bad in ["image:2;1;rgb;AAAA", "image:2;1;rgbx;AAAAAAAA", "image:0;1;rgb;", "image:2;1;rgb", "image:2;1;rgb;!!!!"] {
+        for bad in
+            ["image:2;1;rgb;AAAA", "image:2;1;rgbx;AAAAAAAA", "image:0;1;rgb;", "image:2;1;rgb", "image:2;1;rgb;!!!!"]
+        {
             assert!(matches!(load(bad), Err(ImageError::BadMemory(_))), "{bad}");
         }
         assert!(matches!(load("image:20000;20000;gray8;AAAA"), Err(ImageError::TooLarge { .. })));
@@ -279,6 +277,9 @@ mod tests {
 
     #[test]
     fn missing_file_is_an_error() {
-        assert!(matches!(load("file:///nonexistent/rotrack/x.jpg"), Err(ImageError::Decode(decode::DecodeError::Io { .. }))));
+        assert!(matches!(
+            load("file:///nonexistent/rotrack/x.jpg"),
+            Err(ImageError::Decode(decode::DecodeError::Io { .. }))
+        ));
     }
 }

@@ -203,7 +203,9 @@ fn read_token(s: &[u8], start: usize, quoted: bool) -> (Token, usize) {
             b'"' if quoted => return (tok, i + 1),
             b' ' if !quoted => return (tok, i + 1),
             // An unquoted token also ends at a `\r` that only precedes the line end.
-            b'\r' if !quoted && s[i..].iter().all(|&c| c == b'\r' || c == b' ') => return (tok, s.len()),
+            b'\r' if !quoted && s[i..].iter().all(|&c| c == b'\r' || c == b' ') => {
+                return (tok, s.len());
+            }
             b'=' if tok.eq.is_none() => tok.eq = Some(tok.bytes.len()),
             _ => {}
         }
@@ -246,7 +248,9 @@ mod tests {
 
     #[test]
     fn parses_quoted_args_and_properties() {
-        let m = msg(r#"@@TRAX:initialize "file://<TMPDIR>/a b/\"q\".jpg" "10.0000,20.0000,30.0000,40.0000" "init.prop=x=y" "#);
+        let m = msg(
+            r#"@@TRAX:initialize "file://<TMPDIR>/a b/\"q\".jpg" "10.0000,20.0000,30.0000,40.0000" "init.prop=x=y" "#,
+        );
         assert_eq!(m.kind, MessageType::Initialize);
         assert_eq!(m.args, vec![r#"file://<TMPDIR>/a b/"q".jpg"#, "10.0000,20.0000,30.0000,40.0000"]);
         assert_eq!(m.props, vec![("init.prop".to_string(), "x=y".to_string())]);

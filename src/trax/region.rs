@@ -338,7 +338,13 @@ mod tests {
     fn mask_bounding_box_and_errors() {
         let m = Mask::from_bitmap(5, 6, 3, 2, &[true, true, false, false, true, true]);
         assert_eq!(m.bounding_box(), Some(Rect::new(5.0, 6.0, 3.0, 2.0)));
-        let one = Mask::from_bitmap(10, 20, 4, 3, &[false, false, false, false, false, false, true, false, false, false, false, false]);
+        let one = Mask::from_bitmap(
+            10,
+            20,
+            4,
+            3,
+            &[false, false, false, false, false, false, true, false, false, false, false, false],
+        );
         assert_eq!(one.bounding_box(), Some(Rect::new(12.0, 21.0, 1.0, 1.0)));
         assert!(parse("mask:0,0,3,2").to_rotated().is_err());
         assert!(matches!(Region::parse("mask:0,0,3,2,0,7"), Err(RegionError::BadMask(..))));

@@ -332,11 +332,9 @@ fn read_failed(e: std::io::Error) -> Outcome {
 fn one_image(msg: &Message) -> Result<String, Fail> {
     match msg.args.as_slice() {
         [img] => Ok(img.clone()),
-        args => Err(input(format!(
-            "'{}' needs exactly 1 image argument (channels: color), got {}",
-            msg.kind,
-            args.len()
-        ))),
+        args => {
+            Err(input(format!("'{}' needs exactly 1 image argument (channels: color), got {}", msg.kind, args.len())))
+        }
     }
 }
 
@@ -385,7 +383,7 @@ impl<F: TrackerFactory> Session<F> {
                 Ok(())
             }
             [region] => {
-                if !self.config.multi() && !(self.objects.is_empty() && self.pending.is_empty()) {
+                if !(self.config.multi() || self.objects.is_empty() && self.pending.is_empty()) {
                     return Err(input("more than one object given, but multi-object tracking is off"));
                 }
                 let p = self.pending_object(region, msg.props)?;

@@ -22,7 +22,9 @@ pub enum TransportError {
     LineTooLong { limit: usize },
     #[error("{SOCKET_ENV}='{0}' is not a port number")]
     BadPort(String),
-    #[error("cannot connect to the TraX client at 127.0.0.1:{port} after {attempts} attempts over {waited:?}: {source}")]
+    #[error(
+        "cannot connect to the TraX client at 127.0.0.1:{port} after {attempts} attempts over {waited:?}: {source}"
+    )]
     Connect { port: u16, attempts: u32, waited: Duration, source: std::io::Error },
     #[error(transparent)]
     Io(#[from] std::io::Error),
