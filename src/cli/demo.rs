@@ -1,10 +1,258 @@
-//! `rotrack demo`.
+//! `rotrack demo`: tracks a synthetic rotating sequence (or a given one), prints the score and
+//! draws ground truth (green) and tracker output (red) into an animated GIF or a PNG contact sheet.
+
+use super::track::params;
+use crate::eval::experiment::{self, ExperimentConfig, Mode, Trajectory};
+use crate::eval::metrics::{self, OnePass};
+use crate::eval::results::{self, RunInfo};
+use crate::eval::{Region, Sequence, dataset};
+use crate::tracking;
+use anyhow::{Context, bail};
+use image::{Rgb, RgbImage, RgbaImage};
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Picture format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Picture {
+    /// Animated GIF of the whole sequence.
+    Gif,
+    /// PNG contact sheet of 12 evenly spaced frames.
+    Png,
+}
 
 /// Arguments of `rotrack demo`.
 #[derive(Debug, clap::Args)]
-pub struct DemoArgs {}
+pub struct DemoArgs {
+    /// A sequence directory (VOT or OTB layout); default: a generated rotating sequence.
+    pub path: Option<PathBuf>,
+    /// Parameter preset.
+    #[arg(long, default_value = "default")]
+    pub preset: String,
+    /// Override a parameter: `--set key=value` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Output directory (generated sequence, results, picture).
+    #[arg(long, default_value = "rotrack-demo")]
+    pub out: PathBuf,
+    /// Picture format.
+    #[arg(long, value_enum, default_value = "gif")]
+    pub picture: Picture,
+    /// Frames of the generated sequence.
+    #[arg(long)]
+    pub frames: Option<usize>,
+}
+
+/// Mean absolute angle difference in degrees, modulo 180° (a rectangle turned by 180° is the same).
+pub fn angle_error_deg(traj: &[Region], gt: &[Region]) -> Option<f64> {
+    let mut errs = Vec::new();
+    for (p, g) in traj.iter().zip(gt) {
+        if let (Some(a), Some(b)) = (p.to_rotated(), g.to_rotated()) {
+            let d = (a.angle - b.angle).rem_euclid(PI);
+            errs.push(d.min(PI - d).to_degrees());
+        }
+    }
+    (!errs.is_empty()).then(|| errs.iter().sum::<f64>() / errs.len() as f64)
+}
 
 /// Runs `rotrack demo`.
-pub fn run(_args: DemoArgs) -> anyhow::Result<i32> {
-    anyhow::bail!("'rotrack demo' is not built yet")
+pub fn run(args: DemoArgs) -> anyhow::Result<i32> {
+    let p = params(&args.preset, &args.set)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let (seq_dir, what) = match &args.path {
+        Some(path) => {
+            let dirs = dataset::sequence_dirs(path)?;
+            if dirs.len() != 1 {
+                bail!(
+                    "{} holds {} sequences; give demo one sequence directory",
+                    path.display(),
+                    dirs.len()
+                );
+            }
+            (dirs[0].clone(), "sequence")
+        }
+        None => {
+            bail!("the synthetic demo needs the synth module (pending merge of branch features)")
+        }
+    };
+    let seq = Sequence::load(&seq_dir)?;
+    let mut tracker = tracking::build(&p)?;
+    let start = Instant::now();
+    let traj = experiment::run(
+        tracker.as_mut(),
+        &seq,
+        &ExperimentConfig::new(Mode::Ope),
+        &mut |_| {},
+    )?;
+    let wall = start.elapsed().as_secs_f64();
+    let results_dir = args.out.join("results");
+    let info = RunInfo {
+        mode: Mode::Ope,
+        preset: args.preset.clone(),
+        params: serde_json::to_value(&p)?,
+    };
+    results::write(&results_dir, &seq.name, &traj, &info)?;
+
+    let score = OnePass::aggregate([&metrics::one_pass_frames(
+        &traj.regions,
+        &seq.groundtruth,
+        Some(seq.size),
+    )]);
+    let angle = angle_error_deg(&traj.regions, &seq.groundtruth);
+    let tracker_secs: f64 = traj.tracker_time.iter().flatten().sum();
+    let picture = match args.picture {
+        Picture::Gif => args.out.join("demo.gif"),
+        Picture::Png => args.out.join("demo.png"),
+    };
+    draw(&seq, &traj, args.picture, &picture)?;
+
+    println!(
+        "{} '{}': {} frames {}x{}, preset {}",
+        what,
+        seq.name,
+        seq.len(),
+        seq.size.0,
+        seq.size.1,
+        args.preset
+    );
+    println!(
+        "  mean IoU {:.3}   AUC {:.3}   precision@20px {:.3}   angle error {}   {:.0} fps ({:.0} fps with decoding)",
+        score.mean_iou,
+        score.auc,
+        score.precision,
+        angle
+            .map(|a| format!("{a:.1}°"))
+            .unwrap_or_else(|| "-".into()),
+        if tracker_secs > 0.0 {
+            seq.len() as f64 / tracker_secs
+        } else {
+            0.0
+        },
+        if wall > 0.0 {
+            seq.len() as f64 / wall
+        } else {
+            0.0
+        },
+    );
+    println!(
+        "  picture: {} (green: ground truth, red: tracker)",
+        picture.display()
+    );
+    println!("  results: {}", results_dir.display());
+    Ok(0)
+}
+
+fn polygon(r: &Region) -> Option<Vec<(f64, f64)>> {
+    match r {
+        Region::Rect(b) => Some(vec![
+            (b.x, b.y),
+            (b.x + b.w - 1.0, b.y),
+            (b.x + b.w - 1.0, b.y + b.h - 1.0),
+            (b.x, b.y + b.h - 1.0),
+        ]),
+        Region::Polygon(p) => Some(p.iter().map(|q| (q.x, q.y)).collect()),
+        Region::Special(_) => None,
+    }
+}
+
+/// Draws a closed polygon with lines `thick` pixels wide.
+fn draw_polygon(img: &mut RgbImage, pts: &[(f64, f64)], colour: Rgb<u8>, thick: i64) {
+    let (w, h) = (img.width() as i64, img.height() as i64);
+    for k in 0..pts.len() {
+        let (a, b) = (pts[k], pts[(k + 1) % pts.len()]);
+        let steps = ((b.0 - a.0).abs().max((b.1 - a.1).abs()).ceil() as i64).clamp(1, 100_000);
+        for s in 0..=steps {
+            let t = s as f64 / steps as f64;
+            let (x, y) = (
+                (a.0 + (b.0 - a.0) * t).round() as i64,
+                (a.1 + (b.1 - a.1) * t).round() as i64,
+            );
+            for dy in 0..thick {
+                for dx in 0..thick {
+                    let (px, py) = (x + dx - thick / 2, y + dy - thick / 2);
+                    if px >= 0 && py >= 0 && px < w && py < h {
+                        img.put_pixel(px as u32, py as u32, colour);
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn annotated(seq: &Sequence, traj: &Trajectory, i: usize) -> anyhow::Result<RgbImage> {
+    let mut img = image::open(&seq.frames[i])
+        .with_context(|| format!("reading {}", seq.frames[i].display()))?
+        .to_rgb8();
+    if let Some(g) = polygon(&seq.groundtruth[i]) {
+        draw_polygon(&mut img, &g, Rgb([0, 220, 0]), 2);
+    }
+    if let Some(p) = polygon(&traj.regions[i]) {
+        draw_polygon(&mut img, &p, Rgb([230, 0, 0]), 2);
+    }
+    Ok(img)
+}
+
+fn shrink(img: RgbImage, max_w: u32) -> RgbImage {
+    if img.width() <= max_w {
+        return img;
+    }
+    let h = (img.height() as u64 * max_w as u64 / img.width() as u64).max(1) as u32;
+    image::imageops::resize(&img, max_w, h, image::imageops::FilterType::Triangle)
+}
+
+fn draw(seq: &Sequence, traj: &Trajectory, kind: Picture, path: &Path) -> anyhow::Result<()> {
+    let n = seq.len();
+    match kind {
+        Picture::Gif => {
+            use image::codecs::gif::{GifEncoder, Repeat};
+            let stride = n.div_ceil(150).max(1);
+            let file = std::fs::File::create(path)
+                .with_context(|| format!("creating {}", path.display()))?;
+            let mut enc = GifEncoder::new_with_speed(std::io::BufWriter::new(file), 20);
+            enc.set_repeat(Repeat::Infinite)?;
+            let delay = image::Delay::from_numer_denom_ms(40 * stride as u32, 1);
+            for i in (0..n).step_by(stride) {
+                let img: RgbaImage =
+                    image::DynamicImage::ImageRgb8(shrink(annotated(seq, traj, i)?, 480))
+                        .to_rgba8();
+                enc.encode_frame(image::Frame::from_parts(img, 0, 0, delay))?;
+            }
+        }
+        Picture::Png => {
+            let picks: Vec<usize> = (0..12).map(|k| k * (n - 1) / 11).collect::<Vec<_>>();
+            let mut picks = picks;
+            picks.dedup();
+            let thumbs: Vec<RgbImage> = picks
+                .iter()
+                .map(|&i| annotated(seq, traj, i).map(|im| shrink(im, 240)))
+                .collect::<Result<_, _>>()?;
+            let (tw, th) = (
+                thumbs.iter().map(|t| t.width()).max().unwrap_or(1),
+                thumbs.iter().map(|t| t.height()).max().unwrap_or(1),
+            );
+            let cols = 4u32.min(thumbs.len() as u32).max(1);
+            let rows = (thumbs.len() as u32).div_ceil(cols);
+            let gap = 4;
+            let mut sheet = RgbImage::from_pixel(
+                cols * (tw + gap) + gap,
+                rows * (th + gap) + gap,
+                Rgb([255, 255, 255]),
+            );
+            for (k, t) in thumbs.iter().enumerate() {
+                let (c, r) = (k as u32 % cols, k as u32 / cols);
+                image::imageops::overlay(
+                    &mut sheet,
+                    t,
+                    (gap + c * (tw + gap)) as i64,
+                    (gap + r * (th + gap)) as i64,
+                );
+            }
+            sheet
+                .save(path)
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+    }
+    Ok(())
 }
