@@ -139,7 +139,7 @@ pub fn success_plot(sets: &[ResultSet], path: &Path) -> Result<(), PlotError> {
         .margin(20)
         .x_label_area_size(45)
         .y_label_area_size(55)
-        .build_cartesian_2d(0.0..1.0, 0.0..1.0)
+        .build_cartesian_2d(0.0..1.0, -0.01..1.01)
         .map_err(|e| err(e.to_string()))?;
     chart
         .configure_mesh()
