@@ -40,7 +40,5 @@ pub trait Tracker: Send {
 /// Builds the tracker that `params` describe.
 pub fn build(params: &Params) -> Result<Box<dyn Tracker>, TrackError> {
     let _ = params;
-    Err(TrackError::Unavailable(
-        "the tracking core is not built yet".into(),
-    ))
+    Err(TrackError::Unavailable("the tracking core is not built yet".into()))
 }

@@ -12,11 +12,7 @@ pub enum ParamError {
     #[error("unknown parameter '{key}'; valid parameters: {}", valid.join(", "))]
     UnknownKey { key: String, valid: Vec<String> },
     #[error("bad value '{value}' for parameter '{key}': {reason}")]
-    BadValue {
-        key: String,
-        value: String,
-        reason: String,
-    },
+    BadValue { key: String, value: String, reason: String },
 }
 
 /// Which base tracker runs.
@@ -71,10 +67,7 @@ impl Params {
     /// Sets one parameter by dotted path. The value is read as JSON when it parses (numbers,
     /// booleans, arrays) and as a string otherwise.
     pub fn set(&mut self, key: &str, value: &str) -> Result<(), ParamError> {
-        let unknown = || ParamError::UnknownKey {
-            key: key.to_string(),
-            valid: self.keys(),
-        };
+        let unknown = || ParamError::UnknownKey { key: key.to_string(), valid: self.keys() };
         let mut tree = serde_json::to_value(&*self).map_err(|_| unknown())?;
         let mut slot = &mut tree;
         for part in key.split('.') {
@@ -100,11 +93,7 @@ fn collect_keys(v: &Value, prefix: &str, out: &mut Vec<String>) {
     match v {
         Value::Object(map) => {
             for (k, child) in map {
-                let path = if prefix.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{prefix}.{k}")
-                };
+                let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
                 collect_keys(child, &path, out);
             }
         }
@@ -131,10 +120,7 @@ mod tests {
     fn ill_typed_value_is_refused_and_leaves_params_unchanged() {
         let mut p = Params::default();
         let before = p.clone();
-        assert!(matches!(
-            p.set("base", "sideways"),
-            Err(ParamError::BadValue { .. })
-        ));
+        assert!(matches!(p.set("base", "sideways"), Err(ParamError::BadValue { .. })));
         assert_eq!(p, before);
         p.set("base", "siamfc").unwrap();
         assert_eq!(p.base, Base::Siamfc);
@@ -142,9 +128,6 @@ mod tests {
 
     #[test]
     fn unknown_preset_is_an_error() {
-        assert!(matches!(
-            Params::preset("nope"),
-            Err(ParamError::UnknownPreset { .. })
-        ));
+        assert!(matches!(Params::preset("nope"), Err(ParamError::UnknownPreset { .. })));
     }
 }
