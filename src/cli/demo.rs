@@ -6,6 +6,7 @@ use crate::eval::experiment::{self, ExperimentConfig, Mode, Trajectory};
 use crate::eval::metrics::{self, OnePass};
 use crate::eval::results::{self, RunInfo};
 use crate::eval::{Region, Sequence, dataset};
+use crate::synth::{self, SynthConfig};
 use crate::tracking;
 use anyhow::{Context, bail};
 use image::{Rgb, RgbImage, RgbaImage};
@@ -74,7 +75,15 @@ pub fn run(args: DemoArgs) -> anyhow::Result<i32> {
             (dirs[0].clone(), "sequence")
         }
         None => {
-            bail!("the synthetic demo needs the synth module (pending merge of branch features)")
+            let mut cfg = SynthConfig::rotating();
+            if let Some(n) = args.frames {
+                cfg.frames = n;
+            }
+            let dir = args.out.join(&cfg.name);
+            synth::generate(&cfg)
+                .write_vot(&dir)
+                .with_context(|| format!("writing {}", dir.display()))?;
+            (dir, "synthetic rotating sequence")
         }
     };
     let seq = Sequence::load(&seq_dir)?;
