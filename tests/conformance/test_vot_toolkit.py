@@ -49,6 +49,11 @@ def vot_env(tmp_path_factory):
     env["PATH"] = "%s%s%s" % (bindir, os.pathsep, env.get("PATH", ""))
     env["TMPDIR"] = str(tmp)
     env.pop("ROTRACK_SERVER_CMD", None)
+    # Every vot command first asks GitHub for a newer version (5 s timeout, errors ignored): send that
+    # request to a closed local port instead, so the checks never reach outside the machine.
+    for var in ("HTTPS_PROXY", "https_proxy", "HTTP_PROXY", "http_proxy"):
+        env[var] = "http://127.0.0.1:9"
+    env["NO_PROXY"] = env["no_proxy"] = "127.0.0.1,localhost"
     return env
 
 
