@@ -3,7 +3,8 @@
 
 Usage:
   vot_dataset.py sequences DIR                      DIR/list.txt, DIR/box_a, DIR/rot_b
-  vot_dataset.py workspace WS [--registry INI ...]  WS/{config.yaml,stack.yaml,sequences/,results/}
+  vot_dataset.py workspace WS [--registry INI ...] [--experiments baseline,unsupervised,multistart]
+                                                   WS/{config.yaml,stack.yaml,sequences/,results/}
 
 The dataset follows the one described in ../shared/docs/trax-and-vot.md §2.8 (30 frames of 320x240 each):
   box_a  a 40x30 green box on a dark background moving 4 px right and 2 px down per frame; rectangle
@@ -30,9 +31,8 @@ from PIL import Image, ImageDraw
 WIDTH, HEIGHT, LENGTH = 320, 240, 30
 BACKGROUND = (20, 20, 20)
 
-STACK_YAML = """\
-title: rotrack offline test stack
-experiments:
+EXPERIMENTS = {
+    "baseline": """\
   baseline:            # supervised; needs vot-toolkit 0.7.4
     type: supervised
     repetitions: 1
@@ -44,6 +44,8 @@ experiments:
         low: 5
         high: 25
       - type: cumulative_failures
+""",
+    "unsupervised": """\
   unsupervised:        # runs with vot-toolkit 0.9.0
     type: unsupervised
     repetitions: 1
@@ -52,6 +54,8 @@ experiments:
         name: accuracy
         burnin: 1
       - type: average_success_plot
+""",
+    "multistart": """\
   multistart:          # needs vot-toolkit 0.7.4
     type: multistart
     analyses:
@@ -59,7 +63,8 @@ experiments:
       - type: multistart_eao_score
         low: 5
         high: 25
-"""
+""",
+}
 
 
 def centre(i):
@@ -116,12 +121,14 @@ def write_sequences(root):
         f.write("box_a\nrot_b\n")
 
 
-def write_workspace(ws, registries):
-    """Writes a complete offline workspace into ws."""
+def write_workspace(ws, registries, experiments=tuple(EXPERIMENTS)):
+    """Writes a complete offline workspace into ws, its stack limited to the named experiments."""
     os.makedirs(os.path.join(ws, "results"), exist_ok=True)
     write_sequences(os.path.join(ws, "sequences"))
     with open(os.path.join(ws, "stack.yaml"), "w") as f:
-        f.write(STACK_YAML)
+        f.write("title: rotrack offline test stack\nexperiments:\n")
+        for name in experiments:
+            f.write(EXPERIMENTS[name])
     with open(os.path.join(ws, "config.yaml"), "w") as f:
         f.write("registry:\n")
         for reg in registries:
@@ -137,11 +144,17 @@ def main(argv):
     w = sub.add_parser("workspace")
     w.add_argument("dir")
     w.add_argument("--registry", action="append", default=[], help="registry file or folder (repeatable)")
+    w.add_argument("--experiments", default=",".join(EXPERIMENTS),
+                   help="comma-separated subset of %s (default: all)" % ", ".join(EXPERIMENTS))
     args = ap.parse_args(argv)
     if args.what == "sequences":
         write_sequences(args.dir)
     else:
-        write_workspace(args.dir, args.registry)
+        names = [e for e in args.experiments.split(",") if e]
+        unknown = [e for e in names if e not in EXPERIMENTS]
+        if unknown:
+            ap.error("unknown experiment(s): %s" % ", ".join(unknown))
+        write_workspace(args.dir, args.registry, names)
     return 0
 
 

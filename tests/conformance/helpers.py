@@ -9,6 +9,7 @@ import json
 import math
 import os
 import shlex
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -131,3 +132,33 @@ def centre_of(values):
     if len(values) == 4:
         return values[0] + values[2] / 2.0, values[1] + values[3] / 2.0
     return sum(xs) / len(xs), sum(ys) / len(ys)
+
+
+def vot_exe():
+    exe = os.path.join(os.path.dirname(sys.executable), "vot")
+    return exe if os.path.exists(exe) else shutil.which("vot")
+
+
+def run_vot(args, env, cwd, timeout=900):
+    proc = subprocess.run([vot_exe()] + args, cwd=cwd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, timeout=timeout)
+    return proc.returncode, proc.stdout.decode("utf-8", "replace")
+
+
+def shared_dir():
+    path = os.environ.get("ROTRACK_SHARED", os.path.join(REPO, "..", "shared"))
+    return path if os.path.exists(os.path.join(path, "trax", "raw_trax_server.py")) else None
+
+
+def reference_ini(path):
+    """Writes a registry with the reference trackers of ../shared/trax/raw_trax_server.py (echo_raw: repeats
+    the initial region; oracle_poly: returns the ground truth); returns False when ../shared is absent."""
+    shared = shared_dir()
+    if shared is None:
+        return False
+    server = os.path.abspath(os.path.join(shared, "trax", "raw_trax_server.py"))
+    with open(path, "w") as f:
+        f.write("[echo_raw]\nprotocol = trax\ncommand = \"%s\" \"%s\"\nenv_RAW_VER = 3\n\n"
+                "[oracle_poly]\nprotocol = trax\ncommand = \"%s\" \"%s\"\nenv_RAW_VER = 3\nenv_RAW_MODE = oracle\n"
+                % (sys.executable, server, sys.executable, server))
+    return True

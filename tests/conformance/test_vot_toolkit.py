@@ -13,13 +13,11 @@ import configparser
 import json
 import os
 import re
-import shutil
-import subprocess
 import sys
 
 import pytest
 
-from helpers import REPO, rotrack_bin, vot_dataset
+from helpers import REPO, reference_ini, run_vot, synth_rotating, vot_dataset
 
 TRACKER_INI = os.path.join(REPO, "tracker.ini")
 IDENT = re.compile(r"^[a-zA-Z0-9-_]+$")
@@ -30,37 +28,6 @@ ALLOWED_PREFIXES = ("env_", "arg_", "meta_")
 MIN_ACCURACY = float(os.environ.get("ROTRACK_MIN_ACCURACY", "0.5"))
 SUCCESS_TEST = "Test concluded successfuly"  # sic, the toolkit's spelling
 SUCCESS_EVAL = "Evaluation concluded successfuly"
-
-
-def vot_exe():
-    exe = os.path.join(os.path.dirname(sys.executable), "vot")
-    return exe if os.path.exists(exe) else shutil.which("vot")
-
-
-@pytest.fixture(scope="module")
-def vot_env(tmp_path_factory):
-    """Environment for `vot`: rotrack first on PATH, a private TMPDIR (fresh dummy sequences)."""
-    if vot_exe() is None:
-        pytest.fail("the `vot` command (vot-toolkit 0.9.0) is not installed")
-    bindir = tmp_path_factory.mktemp("bin")
-    os.symlink(os.path.abspath(rotrack_bin()), bindir / "rotrack")
-    tmp = tmp_path_factory.mktemp("vottmp")
-    env = dict(os.environ)
-    env["PATH"] = "%s%s%s" % (bindir, os.pathsep, env.get("PATH", ""))
-    env["TMPDIR"] = str(tmp)
-    env.pop("ROTRACK_SERVER_CMD", None)
-    # Every vot command first asks GitHub for a newer version (5 s timeout, errors ignored): send that
-    # request to a closed local port instead, so the checks never reach outside the machine.
-    for var in ("HTTPS_PROXY", "https_proxy", "HTTP_PROXY", "http_proxy"):
-        env[var] = "http://127.0.0.1:9"
-    env["NO_PROXY"] = env["no_proxy"] = "127.0.0.1,localhost"
-    return env
-
-
-def run_vot(args, env, cwd, timeout=900):
-    proc = subprocess.run([vot_exe()] + args, cwd=cwd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT, timeout=timeout)
-    return proc.returncode, proc.stdout.decode("utf-8", "replace")
 
 
 def assert_test_passed(rc, out):
@@ -155,23 +122,13 @@ def evaluate(ws, trackers, env, name):
     return accuracy_by_tracker(path)
 
 
-def shared_dir():
-    path = os.environ.get("ROTRACK_SHARED", os.path.join(REPO, "..", "shared"))
-    return path if os.path.exists(os.path.join(path, "trax", "raw_trax_server.py")) else None
-
-
 def test_reference_trackers_calibrate_the_workspace(vot_env, tmp_path):
     """The echo and oracle servers of ../shared/trax score 0.0915 and 1.0 here, as documented."""
-    shared = shared_dir()
-    if shared is None:
-        pytest.skip("../shared/trax/raw_trax_server.py not found (set ROTRACK_SHARED): no reference trackers")
-    server = os.path.abspath(os.path.join(shared, "trax", "raw_trax_server.py"))
     ref_ini = tmp_path / "reference.ini"
-    ref_ini.write_text("[echo_raw]\nprotocol = trax\ncommand = \"%s\" \"%s\"\nenv_RAW_VER = 3\n\n"
-                       "[oracle_poly]\nprotocol = trax\ncommand = \"%s\" \"%s\"\nenv_RAW_VER = 3\nenv_RAW_MODE = oracle\n"
-                       % (sys.executable, server, sys.executable, server))
+    if not reference_ini(str(ref_ini)):
+        pytest.skip("../shared/trax/raw_trax_server.py not found (set ROTRACK_SHARED): no reference trackers")
     ws = tmp_path / "ws"
-    vot_dataset.write_workspace(str(ws), [str(ref_ini)])
+    vot_dataset.write_workspace(str(ws), [str(ref_ini)], ["unsupervised"])
     acc = evaluate(ws, ["echo_raw", "oracle_poly"], vot_env, "reference")
     assert abs(acc["echo_raw"] - 0.0915) < 0.002, acc
     assert acc["oracle_poly"] > 0.999, acc
@@ -179,8 +136,26 @@ def test_reference_trackers_calibrate_the_workspace(vot_env, tmp_path):
 
 def test_vot_evaluate_and_analysis_accuracy(vot_env, tmp_path):
     ws = tmp_path / "ws"
-    vot_dataset.write_workspace(str(ws), [TRACKER_INI])
+    vot_dataset.write_workspace(str(ws), [TRACKER_INI], ["unsupervised"])
     acc = evaluate(ws, ["rotrack"], vot_env, "rotrack")
     print("unsupervised accuracy:", acc)
     assert acc["rotrack"] > MIN_ACCURACY, "accuracy %.4f <= bound %.2f (echo 0.0915, oracle 1.0)" % (
         acc["rotrack"], MIN_ACCURACY)
+
+
+# ----------------------------------------------------------------------------------- rotrack synth
+
+
+def test_rotrack_synth_sequence_loads_in_the_toolkit(tmp_path):
+    """`rotrack synth --kind rotating` writes a sequence the toolkit reads: polygon ground truth, one per frame."""
+    from vot.dataset import load_sequence
+    from vot.region.shapes import Polygon
+
+    seq_dir, proc = synth_rotating(str(tmp_path / "synth"))
+    assert seq_dir is not None, "rotrack synth failed (rc=%s): %s" % (proc.returncode, proc.stderr.decode()[-2000:])
+    seq = load_sequence(seq_dir)
+    assert len(seq) >= 10 and "color" in seq.channels()
+    width, height = seq.size
+    assert width > 0 and height > 0
+    truths = [seq.frame(i).groundtruth() for i in range(len(seq))]
+    assert all(isinstance(t, Polygon) for t in truths), {type(t).__name__ for t in truths}
