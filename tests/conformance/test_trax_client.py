@@ -45,6 +45,14 @@ def assert_polygon4(obj):
     assert all(math.isfinite(c) for p in obj["points"] for c in p), obj
 
 
+def assert_region(obj):
+    """A usable state: a 4-point polygon or a rectangle (what each test of another aspect accepts)."""
+    if obj["type"] == "rectangle":
+        assert all(math.isfinite(v) for v in obj["rect"]), obj
+    else:
+        assert_polygon4(obj)
+
+
 def confidence_of(obj):
     assert "confidence" in obj["props"], "state without confidence: %r" % obj["props"]
     value = float(obj["props"]["confidence"])  # raises (fails the test) when it does not parse
@@ -99,20 +107,28 @@ def test_rect_init_session_completes_and_quit_exits_0(rect_session):
     assert len(rect_session["replies"]) == FRAMES
 
 
-def test_rect_init_replies_are_4_point_polygons(rect_session, box_seq):
+def test_rect_init_replies_are_4_point_polygons(rect_session):
+    """The reply is the rotated box as a polygon even for a rectangle initialization (algorithm.md §2 R)."""
     assert_ok(rect_session)
     for reply in rect_session["replies"]:
         assert_polygon4(single(reply))
-    # The first state is the initialization region itself: VOT x,y,w,h spans pixels x..x+w-1.
-    got = bbox(points_of(single(rect_session["replies"][0])))
-    want = box_seq.truth[0]
-    assert all(abs(a - b) <= 1.5 for a, b in zip(got, [want[0], want[1], want[2] - 1, want[3] - 1])), (got, want)
 
 
 def test_confidence_on_every_state(rect_session):
     assert_ok(rect_session)
     for reply in rect_session["replies"]:
         confidence_of(single(reply))
+
+
+def test_rect_init_first_state_is_the_initial_box(rect_session, box_seq):
+    assert_ok(rect_session)
+    first = single(rect_session["replies"][0])
+    assert_region(first)
+    got = bbox(points_of(first))
+    want = box_seq.truth[0]
+    # VOT x,y,w,h spans pixels x..x+w-1: a polygon's bbox is w-1 wide, a rectangle's w.
+    assert abs(got[0] - want[0]) <= 1.5 and abs(got[1] - want[1]) <= 1.5, (got, want)
+    assert abs(got[2] - want[2]) <= 1.5 and abs(got[3] - want[3]) <= 1.5, (got, want)
 
 
 def test_rect_init_follows_the_box(rect_session, box_seq):
@@ -170,7 +186,7 @@ def check_reinit(res, seq, second=15):
     assert_ok(res)
     assert len(res["replies"]) == 8
     for reply in res["replies"]:
-        assert_polygon4(single(reply))
+        assert_region(single(reply))
         confidence_of(single(reply))
     # The state answering the second initialization is that region, not the old track.
     got = bbox(points_of(single(res["replies"][4])))
@@ -210,7 +226,7 @@ def test_frame_path_with_spaces_and_quotes(box_seq, tmp_path):
     assert_ok(res)
     assert len(res["replies"]) == 5
     for reply in res["replies"]:
-        assert_polygon4(single(reply))
+        assert_region(single(reply))
 
 
 def test_socket_mode(box_seq):
@@ -218,7 +234,7 @@ def test_socket_mode(box_seq):
     assert_ok(res)
     assert len(res["replies"]) == 5
     for reply in res["replies"]:
-        assert_polygon4(single(reply))
+        assert_region(single(reply))
         confidence_of(single(reply))
     # The toolkit never reads the tracker's stdout/stderr in socket mode: ~64 KiB blocks the tracker.
     assert res["output_bytes"] < 16 * 1024, "server printed %d bytes in socket mode" % res["output_bytes"]
@@ -288,7 +304,7 @@ def test_multiobject_three_objects_and_one_added(hello_session, box_seq):
     assert counts == [3] * 5 + [4] * 3, counts
     for reply in res["replies"]:
         for obj in reply:
-            assert_polygon4(obj)
+            assert_region(obj)
             confidence_of(obj)
     # Objects keep their initialization order: the static background patches stay where they were.
     first = res["replies"][0]
@@ -320,4 +336,4 @@ def test_tracker_ini_command_runs(name, command, box_seq):
     res = run_session(steps=track_steps(box_seq, rect(box_seq.truth[0]), n=3) + [{"op": "quit"}], cmd=cmd)
     assert_ok(res)
     for reply in res["replies"]:
-        assert_polygon4(single(reply))
+        assert_region(single(reply))
