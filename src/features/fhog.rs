@@ -45,6 +45,10 @@ pub struct Fhog {
     /// Per column / row: the two cells a pixel contributes to and the weight of the first.
     xtab: Vec<(usize, usize, f32)>,
     ytab: Vec<(usize, usize, f32)>,
+    /// One row of the strongest gradient: x, y components and squared magnitude.
+    gx: Vec<f32>,
+    gy: Vec<f32>,
+    gm: Vec<f32>,
 }
 
 impl Fhog {
@@ -64,6 +68,9 @@ impl Fhog {
             energy: Vec::new(),
             xtab: Vec::new(),
             ytab: Vec::new(),
+            gx: Vec::new(),
+            gy: Vec::new(),
+            gm: Vec::new(),
         }
     }
 
@@ -95,36 +102,49 @@ impl Fhog {
         // Centred difference /2, intensities /255, histogram averaged over the cell's pixels.
         let scale = 0.5 / 255.0 / (cell * cell) as f32;
         let bins_per_radian = SENSITIVE as f32 / (2.0 * PI);
+        let (gx, gy, gm) = (&mut self.gx, &mut self.gy, &mut self.gm);
+        for buf in [&mut *gx, &mut *gy, &mut *gm] {
+            buf.clear();
+            buf.resize(w, 0.0);
+        }
         for y in 0..h {
             let (ym, yp) = (y.saturating_sub(1), (y + 1).min(h - 1));
-            let (cy0, cy1, wy0) = self.ytab[y];
-            for x in 0..w {
-                let (xm, xp) = (x.saturating_sub(1), (x + 1).min(w - 1));
-                let (mut best, mut gx, mut gy) = (0f32, 0f32, 0f32);
-                for k in 0..ch {
-                    let p = &src[k * plane..(k + 1) * plane];
-                    let dx = p[y * w + xp] - p[y * w + xm];
-                    let dy = p[yp * w + x] - p[ym * w + x];
+            // Row pass: centred differences of every channel, keeping the strongest per pixel.
+            for k in 0..ch {
+                let p = &src[k * plane..(k + 1) * plane];
+                let (up, mid, down) = (
+                    &p[ym * w..(ym + 1) * w],
+                    &p[y * w..(y + 1) * w],
+                    &p[yp * w..(yp + 1) * w],
+                );
+                for x in 0..w {
+                    let dx = mid[(x + 1).min(w - 1)] - mid[x.saturating_sub(1)];
+                    let dy = down[x] - up[x];
                     let m = dx * dx + dy * dy;
-                    if m > best {
-                        (best, gx, gy) = (m, dx, dy);
+                    if k == 0 || m > gm[x] {
+                        (gm[x], gx[x], gy[x]) = (m, dx, dy);
                     }
                 }
+            }
+            let (cy0, cy1, wy0) = self.ytab[y];
+            let (row0, row1) = (cy0 * ncx * SENSITIVE, cy1 * ncx * SENSITIVE);
+            for x in 0..w {
+                let best = gm[x];
                 if best <= 0.0 {
                     continue;
                 }
                 let mag = best.sqrt() * scale;
-                let b = atan2_positive(gy, gx) * bins_per_radian;
+                let b = atan2_positive(gy[x], gx[x]) * bins_per_radian;
                 let b0 = b.floor();
                 let f = b - b0;
                 let o0 = (b0 as usize) % SENSITIVE;
                 let o1 = (o0 + 1) % SENSITIVE;
                 let (m0, m1) = (mag * (1.0 - f), mag * f);
                 let (cx0, cx1, wx0) = self.xtab[x];
-                for (cy, wy) in [(cy0, wy0), (cy1, 1.0 - wy0)] {
+                for (row, wy) in [(row0, wy0), (row1, 1.0 - wy0)] {
                     for (cx, wx) in [(cx0, wx0), (cx1, 1.0 - wx0)] {
                         let wgt = wy * wx;
-                        let base = (cy * ncx + cx) * SENSITIVE;
+                        let base = row + cx * SENSITIVE;
                         self.hist[base + o0] += wgt * m0;
                         self.hist[base + o1] += wgt * m1;
                     }
