@@ -112,3 +112,53 @@ pub fn run(args: SynthArgs) -> anyhow::Result<i32> {
     }
     Ok(0)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(out_dir: PathBuf) -> SynthArgs {
+        SynthArgs {
+            out_dir,
+            kind: None,
+            frames: Some(3),
+            seed: None,
+            format: Some("png".into()),
+            width: Some(160),
+            height: Some(120),
+            grey: false,
+            noise: None,
+            blur: None,
+            dataset: false,
+        }
+    }
+
+    #[test]
+    fn writes_one_sequence_or_a_dataset_with_list() {
+        let dir = tempfile::tempdir().unwrap();
+        let one = dir.path().join("one");
+        assert_eq!(run(args(one.clone())).unwrap(), 0);
+        let meta = std::fs::read_to_string(one.join("sequence")).unwrap();
+        assert!(meta.contains("name=rotating") && meta.contains("width=160") && meta.contains("length=3"));
+        assert!(one.join("color/00000003.png").exists());
+        let ds = dir.path().join("ds");
+        let a = SynthArgs {
+            dataset: true,
+            grey: true,
+            ..args(ds.clone())
+        };
+        assert_eq!(run(a).unwrap(), 0);
+        let list = std::fs::read_to_string(ds.join("list.txt")).unwrap();
+        assert_eq!(list.lines().collect::<Vec<_>>(), SynthConfig::KINDS.to_vec());
+        let img = crate::imaging::decode::load(&ds.join("occluded/color/00000001.png")).unwrap();
+        assert_eq!(img.dim(), (1, 120, 160));
+        // Invalid settings are reported, not panicked on.
+        assert!(
+            run(SynthArgs {
+                width: Some(2),
+                ..args(dir.path().join("bad"))
+            })
+            .is_err()
+        );
+    }
+}
