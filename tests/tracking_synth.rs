@@ -1,12 +1,15 @@
 //! Synthetic tracking accuracy: every paper variant on a rotating and a scaling textured target,
 //! scored with the exact IoU of rotated rectangles (polygon clipping).
 
+mod tracking_common;
+
 use ndarray::{Array3, ArrayView3};
 use rotrack::features::FeatureExtractor;
-use rotrack::geometry::{Point, RotatedRect, wrap_angle};
+use rotrack::geometry::{RotatedRect, wrap_angle};
 use rotrack::imaging::Planar;
 use rotrack::synth::{SynthConfig, generate};
 use rotrack::tracking::{Params, build_with};
+use tracking_common::iou;
 
 /// Frames and truth of a synthetic sequence.
 fn sequence(cfg: &SynthConfig) -> Vec<(Planar, RotatedRect)> {
@@ -47,49 +50,6 @@ impl FeatureExtractor for GreyHog {
     }
 }
 
-/// Area of a convex polygon (shoelace, absolute).
-fn area(p: &[Point]) -> f64 {
-    let n = p.len();
-    (0..n).map(|i| p[i].x * p[(i + 1) % n].y - p[(i + 1) % n].x * p[i].y).sum::<f64>().abs() / 2.0
-}
-
-/// Sutherland–Hodgman: `subject` clipped by the convex `clip` (both counter-clockwise or both clockwise).
-fn clip(subject: &[Point], clip: &[Point]) -> Vec<Point> {
-    let orient = {
-        let a = clip;
-        (a[1].x - a[0].x) * (a[2].y - a[0].y) - (a[1].y - a[0].y) * (a[2].x - a[0].x)
-    };
-    let mut out = subject.to_vec();
-    for k in 0..clip.len() {
-        let (a, b) = (clip[k], clip[(k + 1) % clip.len()]);
-        let side = |p: Point| ((b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x)) * orient.signum();
-        let input = std::mem::take(&mut out);
-        for i in 0..input.len() {
-            let (p, q) = (input[i], input[(i + 1) % input.len()]);
-            let (sp, sq) = (side(p), side(q));
-            if sp >= 0.0 {
-                out.push(p);
-            }
-            if (sp >= 0.0) != (sq >= 0.0) {
-                let t = sp / (sp - sq);
-                out.push(Point::new(p.x + t * (q.x - p.x), p.y + t * (q.y - p.y)));
-            }
-        }
-        if out.is_empty() {
-            break;
-        }
-    }
-    out
-}
-
-fn iou(a: &RotatedRect, b: &RotatedRect) -> f64 {
-    let (pa, pb) = (a.corners(), b.corners());
-    let inter = clip(&pa, &pb);
-    let i = if inter.len() >= 3 { area(&inter) } else { 0.0 };
-    let u = area(&pa) + area(&pb) - i;
-    if u > 0.0 { i / u } else { 0.0 }
-}
-
 #[test]
 fn rotated_rectangle_iou_is_exact() {
     let a = RotatedRect::new(0.0, 0.0, 11.0, 11.0, 0.0);
@@ -122,14 +82,26 @@ fn run(preset: &str, seq: &[(Planar, RotatedRect)]) -> Score {
         let d = wrap_angle(e.region.angle - truth.angle).abs();
         angs += d.min(std::f64::consts::PI - d).to_degrees();
         if std::env::var("TRACE").is_ok() {
-            eprintln!("{:.1} {:.1} {:.3}", truth.angle.to_degrees(), e.region.angle.to_degrees(), e.confidence);
+            eprintln!(
+                "{:.1} {:.1} {:.3}",
+                truth.angle.to_degrees(),
+                e.region.angle.to_degrees(),
+                e.confidence
+            );
         }
         size_ratio.push((e.region.w * e.region.h / (truth.w * truth.h)).sqrt());
     }
     let n = (seq.len() - 1) as f64;
-    let s = Score { iou: ious / n, angle_err_deg: angs / n, size_ratio };
+    let s = Score {
+        iou: ious / n,
+        angle_err_deg: angs / n,
+        size_ratio,
+    };
     let worst = s.size_ratio.iter().map(|r| (r - 1.0).abs()).fold(0.0, f64::max);
-    eprintln!("{preset}: mean IoU {:.3}, angle error {:.2}°, worst size error {:.3}", s.iou, s.angle_err_deg, worst);
+    eprintln!(
+        "{preset}: mean IoU {:.3}, angle error {:.2}°, worst size error {:.3}",
+        s.iou, s.angle_err_deg, worst
+    );
     s
 }
 
@@ -151,8 +123,12 @@ fn scale_change_is_followed() {
     let cfg = SynthConfig::scaling();
     let seq = sequence(&cfg);
     // Frames where the true scale is largest and smallest (1.3 and 0.7).
-    let peak = (0..seq.len()).max_by(|a, b| seq[*a].1.w.total_cmp(&seq[*b].1.w)).unwrap();
-    let trough = (0..seq.len()).min_by(|a, b| seq[*a].1.w.total_cmp(&seq[*b].1.w)).unwrap();
+    let peak = (0..seq.len())
+        .max_by(|a, b| seq[*a].1.w.total_cmp(&seq[*b].1.w))
+        .unwrap();
+    let trough = (0..seq.len())
+        .min_by(|a, b| seq[*a].1.w.total_cmp(&seq[*b].1.w))
+        .unwrap();
     for preset in ["cfnet-ds", "cfnet-dsr", "siamfc-ds", "siamfc-dsr"] {
         let s = run(preset, &seq);
         assert!(s.iou >= 0.6, "{preset}: mean IoU {}", s.iou);
