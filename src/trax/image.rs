@@ -1,9 +1,9 @@
 //! TraX image references: `file://`/`file:`/plain paths, `image:` raw pixel memory and `data:`
 //! encoded buffers, decoded to [`Planar`] frames with a pixel limit against decompression bombs.
 //!
-//! Paths are used as given after the scheme is stripped (no %-decoding, as libtrax). Grey memory
-//! images are replicated to three channels so every frame is RGB, like
-//! [`crate::imaging::decode::from_bytes`] output.
+//! Paths are used as given after the scheme is stripped (no %-decoding, as libtrax). Memory
+//! images keep their native layout: `rgb` gives 3 channels, `gray8`/`gray16` 1 channel (the
+//! [`Planar`] convention; encoded files are decoded by [`crate::imaging::decode::from_bytes`]).
 
 use crate::imaging::Planar;
 use crate::imaging::decode;
@@ -88,7 +88,7 @@ impl ImageRef {
         Ok(ImageRef::Path(PathBuf::from(s)))
     }
 
-    /// Decodes the frame: `(3, height, width)`, values 0..=255.
+    /// Decodes the frame: `(channels, height, width)`, values 0..=255.
     pub fn load(&self) -> Result<Planar, ImageError> {
         match self {
             ImageRef::Path(p) => {
@@ -181,21 +181,14 @@ fn decode_checked(bytes: &[u8], name: &str) -> Result<Planar, ImageError> {
 
 fn memory_to_planar(width: u64, height: u64, format: PixelFormat, data: &[u8]) -> Planar {
     let (w, h) = (width as usize, height as usize);
-    let mut out = Planar::zeros((3, h, w));
-    for i in 0..h {
-        for j in 0..w {
-            let k = i * w + j;
-            let px = match format {
-                PixelFormat::Rgb => [data[3 * k], data[3 * k + 1], data[3 * k + 2]].map(f32::from),
-                PixelFormat::Gray8 => [f32::from(data[k]); 3],
-                PixelFormat::Gray16 => [f32::from(u16::from_le_bytes([data[2 * k], data[2 * k + 1]])) / 257.0; 3],
-            };
-            for (c, v) in px.into_iter().enumerate() {
-                out[[c, i, j]] = v;
-            }
-        }
+    match format {
+        PixelFormat::Rgb => Planar::from_shape_fn((3, h, w), |(c, i, j)| f32::from(data[3 * (i * w + j) + c])),
+        PixelFormat::Gray8 => Planar::from_shape_fn((1, h, w), |(_, i, j)| f32::from(data[i * w + j])),
+        PixelFormat::Gray16 => Planar::from_shape_fn((1, h, w), |(_, i, j)| {
+            let k = 2 * (i * w + j);
+            f32::from(u16::from_le_bytes([data[k], data[k + 1]])) / 257.0
+        }),
     }
-    out
 }
 
 #[cfg(test)]
@@ -227,10 +220,10 @@ mod tests {
         assert_eq!(f.shape(), &[3, 1, 2]);
         assert_eq!((f[[0, 0, 1]], f[[1, 0, 1]], f[[2, 0, 1]]), (4.0, 5.0, 6.0));
         let g = load(&format!("image:1;2;gray8;{}", B64.encode([10u8, 200]))).unwrap();
-        assert_eq!(g.shape(), &[3, 2, 1]);
-        assert_eq!((g[[0, 1, 0]], g[[2, 1, 0]]), (200.0, 200.0));
+        assert_eq!(g.shape(), &[1, 2, 1]);
+        assert_eq!((g[[0, 0, 0]], g[[0, 1, 0]]), (10.0, 200.0));
         let g16 = load(&format!("image:1;1;gray16;{}", B64.encode(65535u16.to_le_bytes()))).unwrap();
-        assert_eq!(g16[[1, 0, 0]], 255.0);
+        assert_eq!(g16[[0, 0, 0]], 255.0);
         for bad in
             ["image:2;1;rgb;AAAA", "image:2;1;rgbx;AAAAAAAA", "image:0;1;rgb;", "image:2;1;rgb", "image:2;1;rgb;!!!!"]
         {
