@@ -1,0 +1,164 @@
+//! Synthetic tracking accuracy: every paper variant on a rotating and a scaling textured target,
+//! scored with the exact IoU of rotated rectangles (polygon clipping).
+
+use ndarray::{Array3, ArrayView3};
+use rotrack::features::FeatureExtractor;
+use rotrack::geometry::{Point, RotatedRect, wrap_angle};
+use rotrack::imaging::Planar;
+use rotrack::synth::{SynthConfig, generate};
+use rotrack::tracking::{Params, build_with};
+
+/// Frames and truth of a synthetic sequence.
+fn sequence(cfg: &SynthConfig) -> Vec<(Planar, RotatedRect)> {
+    let seq = generate(cfg);
+    (0..seq.len()).map(|t| (seq.frame(t), seq.truth(t))).collect()
+}
+
+/// Test-only features: per cell the mean grey and four unsigned gradient-orientation bins.
+struct GreyHog {
+    cell: usize,
+}
+
+impl FeatureExtractor for GreyHog {
+    fn channels(&self) -> usize {
+        5
+    }
+    fn cell_size(&self) -> usize {
+        self.cell
+    }
+    fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>) {
+        let (c, h, w) = patch.dim();
+        let grey = |i: usize, j: usize| (0..c).map(|k| patch[[k, i, j]]).sum::<f32>() / (255.0 * c as f32);
+        out.fill(0.0);
+        let (_, oh, ow) = out.dim();
+        let norm = 1.0 / (self.cell * self.cell) as f32;
+        for i in 0..h {
+            for j in 0..w {
+                let (ci, cj) = ((i / self.cell).min(oh - 1), (j / self.cell).min(ow - 1));
+                out[[0, ci, cj]] += (grey(i, j) - 0.5) * norm;
+                let gx = grey(i, (j + 1).min(w - 1)) - grey(i, j.saturating_sub(1));
+                let gy = grey((i + 1).min(h - 1), j) - grey(i.saturating_sub(1), j);
+                let mag = (gx * gx + gy * gy).sqrt();
+                let ang = gy.atan2(gx).rem_euclid(std::f32::consts::PI);
+                let bin = ((ang / std::f32::consts::PI * 4.0) as usize).min(3);
+                out[[1 + bin, ci, cj]] += 2.0 * mag * norm;
+            }
+        }
+    }
+}
+
+/// Area of a convex polygon (shoelace, absolute).
+fn area(p: &[Point]) -> f64 {
+    let n = p.len();
+    (0..n).map(|i| p[i].x * p[(i + 1) % n].y - p[(i + 1) % n].x * p[i].y).sum::<f64>().abs() / 2.0
+}
+
+/// Sutherland–Hodgman: `subject` clipped by the convex `clip` (both counter-clockwise or both clockwise).
+fn clip(subject: &[Point], clip: &[Point]) -> Vec<Point> {
+    let orient = {
+        let a = clip;
+        (a[1].x - a[0].x) * (a[2].y - a[0].y) - (a[1].y - a[0].y) * (a[2].x - a[0].x)
+    };
+    let mut out = subject.to_vec();
+    for k in 0..clip.len() {
+        let (a, b) = (clip[k], clip[(k + 1) % clip.len()]);
+        let side = |p: Point| ((b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x)) * orient.signum();
+        let input = std::mem::take(&mut out);
+        for i in 0..input.len() {
+            let (p, q) = (input[i], input[(i + 1) % input.len()]);
+            let (sp, sq) = (side(p), side(q));
+            if sp >= 0.0 {
+                out.push(p);
+            }
+            if (sp >= 0.0) != (sq >= 0.0) {
+                let t = sp / (sp - sq);
+                out.push(Point::new(p.x + t * (q.x - p.x), p.y + t * (q.y - p.y)));
+            }
+        }
+        if out.is_empty() {
+            break;
+        }
+    }
+    out
+}
+
+fn iou(a: &RotatedRect, b: &RotatedRect) -> f64 {
+    let (pa, pb) = (a.corners(), b.corners());
+    let inter = clip(&pa, &pb);
+    let i = if inter.len() >= 3 { area(&inter) } else { 0.0 };
+    let u = area(&pa) + area(&pb) - i;
+    if u > 0.0 { i / u } else { 0.0 }
+}
+
+#[test]
+fn rotated_rectangle_iou_is_exact() {
+    let a = RotatedRect::new(0.0, 0.0, 11.0, 11.0, 0.0);
+    assert!((iou(&a, &a) - 1.0).abs() < 1e-12);
+    let b = RotatedRect::new(5.0, 0.0, 11.0, 11.0, 0.0);
+    assert!((iou(&a, &b) - 50.0 / 150.0).abs() < 1e-12);
+    let c = RotatedRect::new(0.0, 0.0, 11.0, 11.0, std::f64::consts::FRAC_PI_4);
+    // Square and its 45° rotation: octagon of area 2·(√2−1)·100.
+    let oct = 200.0 * (2f64.sqrt() - 1.0);
+    assert!((iou(&a, &c) - oct / (200.0 - oct)).abs() < 1e-9);
+}
+
+struct Score {
+    iou: f64,
+    angle_err_deg: f64,
+    /// Estimated over true size (geometric mean of the sides), per frame.
+    size_ratio: Vec<f64>,
+}
+
+fn run(preset: &str, seq: &[(Planar, RotatedRect)]) -> Score {
+    let params = Params::preset(preset).unwrap();
+    let mut tracker = build_with(&params, Box::new(GreyHog { cell: 4 }));
+    tracker.initialize(&seq[0].0, seq[0].1).unwrap();
+    let (mut ious, mut angs) = (0.0, 0.0);
+    let mut size_ratio = vec![1.0];
+    for (frame, truth) in &seq[1..] {
+        let e = tracker.update(frame).unwrap();
+        ious += iou(&e.region, truth);
+        // Rectangles are symmetric under a half turn.
+        let d = wrap_angle(e.region.angle - truth.angle).abs();
+        angs += d.min(std::f64::consts::PI - d).to_degrees();
+        if std::env::var("TRACE").is_ok() {
+            eprintln!("{:.1} {:.1} {:.3}", truth.angle.to_degrees(), e.region.angle.to_degrees(), e.confidence);
+        }
+        size_ratio.push((e.region.w * e.region.h / (truth.w * truth.h)).sqrt());
+    }
+    let n = (seq.len() - 1) as f64;
+    let s = Score { iou: ious / n, angle_err_deg: angs / n, size_ratio };
+    let worst = s.size_ratio.iter().map(|r| (r - 1.0).abs()).fold(0.0, f64::max);
+    eprintln!("{preset}: mean IoU {:.3}, angle error {:.2}°, worst size error {:.3}", s.iou, s.angle_err_deg, worst);
+    s
+}
+
+#[test]
+fn rotation_presets_follow_a_spinning_target_and_beat_their_base() {
+    let seq = sequence(&SynthConfig::rotating());
+    assert!(seq.len() >= 100);
+    for (dsr, ds) in [("cfnet-dsr", "cfnet-ds"), ("siamfc-dsr", "siamfc-ds")] {
+        let r = run(dsr, &seq);
+        let b = run(ds, &seq);
+        assert!(r.iou >= 0.7, "{dsr}: mean IoU {}", r.iou);
+        assert!(r.angle_err_deg <= 5.0, "{dsr}: mean angle error {}", r.angle_err_deg);
+        assert!(r.iou > b.iou, "{dsr} {} vs {ds} {}", r.iou, b.iou);
+    }
+}
+
+#[test]
+fn scale_change_is_followed() {
+    let cfg = SynthConfig::scaling();
+    let seq = sequence(&cfg);
+    // Frames where the true scale is largest and smallest (1.3 and 0.7).
+    let peak = (0..seq.len()).max_by(|a, b| seq[*a].1.w.total_cmp(&seq[*b].1.w)).unwrap();
+    let trough = (0..seq.len()).min_by(|a, b| seq[*a].1.w.total_cmp(&seq[*b].1.w)).unwrap();
+    for preset in ["cfnet-ds", "cfnet-dsr", "siamfc-ds", "siamfc-dsr"] {
+        let s = run(preset, &seq);
+        assert!(s.iou >= 0.6, "{preset}: mean IoU {}", s.iou);
+        for t in [peak, trough, seq.len() - 1] {
+            let r = s.size_ratio[t];
+            assert!((r - 1.0).abs() < 0.1, "{preset}: size ratio {r} at frame {t}");
+        }
+    }
+}
