@@ -97,7 +97,8 @@ pub fn select(path: &Path, shard: Option<Shard>) -> anyhow::Result<Vec<PathBuf>>
 /// Outcome of one sequence.
 pub struct Tracked {
     pub name: String,
-    pub outcome: anyhow::Result<()>,
+    /// `Ok(true)` when tracked, `Ok(false)` when results existed already (no `--force`).
+    pub outcome: anyhow::Result<bool>,
 }
 
 /// Tracks every sequence directory into `out` in parallel; progress bars on a terminal.
@@ -139,9 +140,9 @@ pub fn track_all(
                     .file_name()
                     .map(|n| n.to_string_lossy().into_owned())
                     .unwrap_or_default();
-                let outcome = (|| -> anyhow::Result<()> {
+                let outcome = (|| -> anyhow::Result<bool> {
                     if !force && results::regions_path(out, &name).is_file() {
-                        return Ok(());
+                        return Ok(false);
                     }
                     let seq = Sequence::load(dir)?;
                     let bar = multi.insert_before(&overall, ProgressBar::new(seq.len() as u64));
@@ -153,7 +154,7 @@ pub fn track_all(
                     bar.finish_and_clear();
                     results::write(out, &seq.name, &traj, &info)
                         .with_context(|| format!("writing {name}"))?;
-                    Ok(())
+                    Ok(true)
                 })();
                 overall.inc(1);
                 Tracked { name, outcome }
@@ -186,13 +187,22 @@ pub fn run(args: TrackArgs) -> anyhow::Result<i32> {
             eprintln!("rotrack: {}: {e:#}", t.name);
         }
     }
+    let kept = done
+        .iter()
+        .filter(|t| matches!(t.outcome, Ok(false)))
+        .count();
     println!(
-        "tracked {} of {} sequences ({}, preset {}) into {}",
-        done.len() - failed.len(),
+        "tracked {} of {} sequences ({}, preset {}) into {}{}",
+        done.len() - failed.len() - kept,
         done.len(),
         args.mode,
         args.preset,
-        args.out.display()
+        args.out.display(),
+        if kept > 0 {
+            format!("; {kept} already had results (use --force to redo)")
+        } else {
+            String::new()
+        }
     );
     Ok(if failed.is_empty() { 0 } else { 1 })
 }

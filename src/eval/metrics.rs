@@ -166,10 +166,8 @@ pub fn supervised_frames(
             segments.push((series(s, f), false));
         }
     }
-    if inits.len() > fails.len() {
-        if let Some(&s) = inits.last() {
-            segments.push((series(s, n), true));
-        }
+    if let Some(&s) = inits.last().filter(|_| inits.len() > fails.len()) {
+        segments.push((series(s, n), true));
     }
     SupervisedFrames {
         accuracy_overlaps,
