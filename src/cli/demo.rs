@@ -12,7 +12,6 @@ use anyhow::{Context, bail};
 use image::{Rgb, RgbImage, RgbaImage};
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// Picture format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -88,14 +87,12 @@ pub fn run(args: DemoArgs) -> anyhow::Result<i32> {
     };
     let seq = Sequence::load(&seq_dir)?;
     let mut tracker = tracking::build(&p)?;
-    let start = Instant::now();
     let traj = experiment::run(
         tracker.as_mut(),
         &seq,
         &ExperimentConfig::new(Mode::Ope),
         &mut |_| {},
     )?;
-    let wall = start.elapsed().as_secs_f64();
     let results_dir = args.out.join("results");
     let info = RunInfo {
         mode: Mode::Ope,
@@ -111,6 +108,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<i32> {
     )]);
     let angle = angle_error_deg(&traj.regions, &seq.groundtruth);
     let tracker_secs: f64 = traj.tracker_time.iter().flatten().sum();
+    let total_secs: f64 = traj.total_time.iter().flatten().sum();
     let picture = match args.picture {
         Picture::Gif => args.out.join("demo.gif"),
         Picture::Png => args.out.join("demo.png"),
@@ -139,8 +137,8 @@ pub fn run(args: DemoArgs) -> anyhow::Result<i32> {
         } else {
             0.0
         },
-        if wall > 0.0 {
-            seq.len() as f64 / wall
+        if total_secs > 0.0 {
+            seq.len() as f64 / total_secs
         } else {
             0.0
         },
@@ -216,7 +214,7 @@ fn draw(seq: &Sequence, traj: &Trajectory, kind: Picture, path: &Path) -> anyhow
     match kind {
         Picture::Gif => {
             use image::codecs::gif::{GifEncoder, Repeat};
-            let stride = n.div_ceil(150).max(1);
+            let stride = n.div_ceil(60).max(1);
             let file = std::fs::File::create(path)
                 .with_context(|| format!("creating {}", path.display()))?;
             let mut enc = GifEncoder::new_with_speed(std::io::BufWriter::new(file), 20);
