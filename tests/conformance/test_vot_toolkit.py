@@ -7,7 +7,8 @@ reads the log text and the result files (trax-and-vot.md §2.4-2.5).
 Accuracy bound of the unsupervised experiment on the offline workspace (scripts/vot_dataset.py, 2 x 30
 frames): an echo tracker that repeats the initial region scores 0.0915 and the ground truth 1.0 on this
 data (test_reference_trackers_calibrate_the_workspace checks both when ../shared is present).
-ROTRACK_MIN_ACCURACY (default below) is the bound the default preset must exceed.
+The default preset (FHOG features) measured 0.771 on 2026-12-13; ROTRACK_MIN_ACCURACY (default 0.5, a
+wide margin below that and far above the echo score) is the bound it must exceed.
 """
 import configparser
 import json
