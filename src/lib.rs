@@ -14,6 +14,8 @@
 //! - [`synth`]: deterministic synthetic sequences with exact ground truth.
 //! - [`cli`]: the `rotrack` subcommands.
 
+#[cfg(feature = "backbone")]
+pub mod backbone;
 pub mod cli;
 pub mod eval;
 pub mod features;

@@ -1,0 +1,530 @@
+//! The NanoTrack v2 Siamese tracker on the learned networks, with the paper's D, S and R
+//! consistencies as options, plus its named presets.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use ndarray::{Array2, Array3, ArrayView2};
+use serde::{Deserialize, Serialize};
+
+use super::crop::{ChannelOrder, CropSpec, channel_mean, crop_into};
+use super::network::{EXEMPLAR, HeadOutput, INSTANCE, Networks, SCORE_CELLS, TEMPLATE_CELLS};
+use crate::geometry::{Point, RotatedRect};
+use crate::imaging::Planar;
+use crate::tracking::consistency::{
+    Displacement, DisplacementParams, fuse_maps, gaussian_weights, nearest_angles, pick_candidate,
+};
+use crate::tracking::{Estimate, TrackError, Tracker};
+
+/// Pixels of the search crop per score-map cell (the backbone's total stride).
+pub const STRIDE: f64 = 16.0;
+/// Environment variable naming the model directory when [`NanoParams::model_dir`] is unset.
+pub const MODELS_ENV: &str = "ROTRACK_MODELS";
+/// Sub-directory of a models root that holds the NanoTrack v2 files.
+pub const NANO_SUBDIR: &str = "nanotrackv2";
+/// Smallest target side kept by the size update (pixels).
+const MIN_SIDE: f64 = 10.0;
+
+/// S: search at several scales and fuse their score maps with Gaussian weights (§III-D).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScaleParams {
+    /// Number of search scales (1 disables S; odd counts are centred on the current size).
+    pub count: usize,
+    /// Ratio between neighbouring search scales (authors' code: 1.0375).
+    pub step: f64,
+    /// Peak multiplier for every scale other than the middle one (authors' code: 0.9745).
+    pub penalty: f64,
+    /// Gaussian σ of the fusion, in scale-index units (authors' code: 0.4).
+    pub sigma: f64,
+}
+
+impl Default for ScaleParams {
+    fn default() -> Self {
+        Self { count: 1, step: 1.0375, penalty: 0.9745, sigma: 0.4 }
+    }
+}
+
+/// R: a bank of rotated templates computed at initialisation (§III-E, SiamFC variant).
+///
+/// The search crop is rotated by the current angle estimate, so one backbone run serves every
+/// angle; the bank holds template features at the *relative* angles `k·step_deg`,
+/// `k = −half_bank..=half_bank`, and each frame the head runs on the `per_frame` of them nearest 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RotationParams {
+    /// Whether R is on.
+    pub enabled: bool,
+    /// Angle between neighbouring templates of the bank, degrees (authors' code: 10).
+    pub step_deg: f64,
+    /// Templates on each side of the unrotated one.
+    pub half_bank: usize,
+    /// Bank angles evaluated per frame (paper: 5).
+    pub per_frame: usize,
+    /// Candidates: Gaussian-averaged maps centred on this many best angle maps (paper: 3).
+    pub candidates: usize,
+    /// Gaussian σ of the angle fusion, in bank-index units (authors' code: 1.27).
+    pub sigma: f64,
+    /// Weight of the winning angle in the damped angle update (authors' code: 0.3).
+    pub angle_lr: f64,
+}
+
+impl Default for RotationParams {
+    fn default() -> Self {
+        Self { enabled: false, step_deg: 10.0, half_bank: 2, per_frame: 5, candidates: 3, sigma: 1.27, angle_lr: 0.3 }
+    }
+}
+
+/// Parameters of [`NanoTracker`]. Defaults are NanoTrack v2's `configv2.yaml` (exemplar 127,
+/// instance 255, stride 16 and the 16×16 score map are fixed by the networks: see
+/// [`super::network`]) with D, S and R off.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NanoParams {
+    /// Directory with the two ONNX files (or a models root with a `nanotrackv2/` sub-directory).
+    /// Unset: the `ROTRACK_MODELS` environment variable. No working-directory default: the VOT
+    /// toolkit starts trackers from a temporary directory.
+    pub model_dir: Option<PathBuf>,
+    /// Context added around the target: `w_z = w + context·(w + h)` (CONTEXT_AMOUNT 0.5).
+    pub context: f64,
+    /// Weight of the cosine window in the final score (WINDOW_INFLUENCE 0.490).
+    pub window_influence: f64,
+    /// Scale/aspect change penalty coefficient k (PENALTY_K 0.150).
+    pub penalty_k: f64,
+    /// Size learning rate (LR 0.385), multiplied by penalty·score at the winner.
+    pub lr: f64,
+    /// Channel order fed to the networks (measured: see the module report).
+    pub channels: ChannelOrder,
+    /// D: displacement consistency weights; `None` disables D.
+    pub displacement: Option<DisplacementParams>,
+    /// S: multi-scale search with Gaussian map fusion.
+    pub scales: ScaleParams,
+    /// R: rotated template bank, rotated output.
+    pub rotation: RotationParams,
+}
+
+impl Default for NanoParams {
+    fn default() -> Self {
+        Self {
+            model_dir: None,
+            context: 0.5,
+            window_influence: 0.490,
+            penalty_k: 0.150,
+            lr: 0.385,
+            channels: ChannelOrder::Bgr,
+            displacement: None,
+            scales: ScaleParams::default(),
+            rotation: RotationParams::default(),
+        }
+    }
+}
+
+/// Names accepted by [`preset`].
+pub const PRESETS: &[&str] = &["nano", "nano-d", "nano-ds", "nano-r", "nano-dr", "nano-dsr"];
+
+/// The named parameter sets: `nano` (plain NanoTrack v2) and its D, S, R combinations.
+pub fn preset(name: &str) -> Option<NanoParams> {
+    let plain = NanoParams::default();
+    let d = Some(DisplacementParams::default());
+    let s = ScaleParams { count: 3, ..ScaleParams::default() };
+    let r = RotationParams { enabled: true, ..RotationParams::default() };
+    Some(match name {
+        "nano" => plain,
+        "nano-d" => NanoParams { displacement: d, ..plain },
+        "nano-ds" => NanoParams { displacement: d, scales: s, ..plain },
+        "nano-r" => NanoParams { rotation: r, ..plain },
+        "nano-dr" => NanoParams { displacement: d, rotation: r, ..plain },
+        "nano-dsr" => NanoParams { displacement: d, scales: s, rotation: r, ..plain },
+        _ => return None,
+    })
+}
+
+/// Builds a [`NanoTracker`] (loads and optimises the networks).
+pub fn build(params: &NanoParams) -> Result<Box<dyn Tracker>, TrackError> {
+    Ok(Box::new(NanoTracker::new(params.clone())?))
+}
+
+/// Resolves the model directory: the parameter, else `ROTRACK_MODELS`; either may name the
+/// folder with the ONNX files or a models root holding `nanotrackv2/`.
+pub fn resolve_model_dir(param: Option<&Path>) -> Result<PathBuf, TrackError> {
+    let base = match param {
+        Some(p) => p.to_path_buf(),
+        None => std::env::var_os(MODELS_ENV).map(PathBuf::from).ok_or_else(|| {
+            TrackError::Unavailable(format!("no model directory: set model_dir or the {MODELS_ENV} environment variable"))
+        })?,
+    };
+    let nested = base.join(NANO_SUBDIR);
+    if !base.join(super::network::BACKBONE_FILE).is_file() && nested.join(super::network::BACKBONE_FILE).is_file() {
+        Ok(nested)
+    } else {
+        Ok(base)
+    }
+}
+
+/// Accumulated wall-clock time per stage since construction (for profiling).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    pub frames: u64,
+    pub crop: Duration,
+    pub backbone: Duration,
+    pub head: Duration,
+    pub post: Duration,
+    pub backbone_runs: u64,
+    pub head_runs: u64,
+}
+
+/// One evaluated (scale, angle) pair: the windowed score map and what decoding needs.
+struct Scored {
+    /// `penalty·score·(1−wi) + hann·wi`.
+    windowed: Array2<f32>,
+    /// Foreground probability.
+    score: Array2<f32>,
+    /// Scale/aspect penalty.
+    penalty: Array2<f32>,
+    /// Box per cell in search-crop pixels relative to the crop centre: (dx, dy, w, h).
+    boxes: Array3<f32>,
+}
+
+/// The tracker state after initialisation.
+struct Target {
+    centre: Point,
+    /// Size along the target's own axes (frame pixels).
+    w: f64,
+    h: f64,
+    /// Current angle (radians; stays 0 without R).
+    angle: f64,
+    /// Template features per bank angle (one entry without R).
+    bank: Vec<Array3<f32>>,
+    /// Relative angle of each bank entry (radians).
+    bank_angles: Vec<f64>,
+    /// Per-channel mean of the first frame (crop padding).
+    fill: [f32; 3],
+    displacement: Option<Displacement>,
+}
+
+/// NanoTrack v2 with optional D, S, R. See [`NanoParams`].
+pub struct NanoTracker {
+    params: NanoParams,
+    nets: Networks,
+    hann: Array2<f32>,
+    target: Option<Target>,
+    template_crop: Array3<f32>,
+    search_crop: Array3<f32>,
+    times: StageTimes,
+}
+
+fn hanning(n: usize) -> Vec<f32> {
+    if n < 2 {
+        return vec![1.0; n];
+    }
+    (0..n).map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos()) as f32).collect()
+}
+
+/// `max(r, 1/r)`.
+fn change(r: f64) -> f64 {
+    if r > 0.0 && r.is_finite() { r.max(1.0 / r) } else { f64::INFINITY }
+}
+
+/// `√((w+p)(h+p))`, `p = (w+h)/2`.
+fn padded_size(w: f64, h: f64) -> f64 {
+    let p = (w + h) / 2.0;
+    ((w + p) * (h + p)).max(0.0).sqrt()
+}
+
+fn argmax(map: ArrayView2<f32>) -> (usize, usize, f32) {
+    let mut best = (0, 0, f32::NEG_INFINITY);
+    for ((r, c), &v) in map.indexed_iter() {
+        if v > best.2 {
+            best = (r, c, v);
+        }
+    }
+    best
+}
+
+fn backbone_err(e: super::network::BackboneError) -> TrackError {
+    TrackError::Unavailable(e.to_string())
+}
+
+impl NanoTracker {
+    /// Loads the networks named by `params` (see [`resolve_model_dir`]).
+    pub fn new(params: NanoParams) -> Result<Self, TrackError> {
+        let dir = resolve_model_dir(params.model_dir.as_deref())?;
+        let nets = Networks::load(&dir).map_err(backbone_err)?;
+        let h = hanning(SCORE_CELLS);
+        let hann = Array2::from_shape_fn((SCORE_CELLS, SCORE_CELLS), |(i, j)| h[i] * h[j]);
+        Ok(Self {
+            params,
+            nets,
+            hann,
+            target: None,
+            template_crop: Array3::zeros((3, EXEMPLAR, EXEMPLAR)),
+            search_crop: Array3::zeros((3, INSTANCE, INSTANCE)),
+            times: StageTimes::default(),
+        })
+    }
+
+    /// Time spent per stage so far.
+    pub fn stage_times(&self) -> StageTimes {
+        self.times
+    }
+
+    /// Context crop side `s_z = √(w_z·h_z)` for a target of size `w × h`.
+    fn context_side(&self, w: f64, h: f64) -> f64 {
+        let c = self.params.context * (w + h);
+        ((w + c) * (h + c)).max(1.0).sqrt()
+    }
+
+    /// Decodes one head output into scores, penalties and boxes for a target of crop size `tw × th`.
+    fn score(&self, out: &HeadOutput, tw: f64, th: f64) -> Scored {
+        let n = SCORE_CELLS;
+        let mut scored = Scored {
+            windowed: Array2::zeros((n, n)),
+            score: Array2::zeros((n, n)),
+            penalty: Array2::zeros((n, n)),
+            boxes: Array3::zeros((4, n, n)),
+        };
+        let target_sz = padded_size(tw, th);
+        let target_ratio = tw / th.max(1e-9);
+        let (k, wi) = (self.params.penalty_k, self.params.window_influence as f32);
+        let half = (n / 2) as f64;
+        for r in 0..n {
+            for c in 0..n {
+                let s = 1.0 / (1.0 + (out.cls[[0, r, c]] - out.cls[[1, r, c]]).exp());
+                let (px, py) = ((c as f64 - half) * STRIDE, (r as f64 - half) * STRIDE);
+                let x1 = px - out.loc[[0, r, c]] as f64;
+                let y1 = py - out.loc[[1, r, c]] as f64;
+                let x2 = px + out.loc[[2, r, c]] as f64;
+                let y2 = py + out.loc[[3, r, c]] as f64;
+                let (w, h) = (x2 - x1, y2 - y1);
+                let sc = change(padded_size(w, h) / target_sz);
+                let rc = change(target_ratio / (w / h));
+                let pen = if (sc * rc).is_finite() { (-(sc * rc - 1.0) * k).exp() } else { 0.0 } as f32;
+                let s = if s.is_finite() { s } else { 0.0 };
+                scored.score[[r, c]] = s;
+                scored.penalty[[r, c]] = pen;
+                scored.windowed[[r, c]] = pen * s * (1.0 - wi) + self.hann[[r, c]] * wi;
+                scored.boxes[[0, r, c]] = ((x1 + x2) / 2.0) as f32;
+                scored.boxes[[1, r, c]] = ((y1 + y2) / 2.0) as f32;
+                scored.boxes[[2, r, c]] = w as f32;
+                scored.boxes[[3, r, c]] = h as f32;
+            }
+        }
+        scored
+    }
+
+    /// Crops the search region at relative scale `factor` and runs the backbone.
+    fn search_features(&mut self, frame: &Planar, t: &Target, side: f64) -> Result<Array3<f32>, TrackError> {
+        let t0 = Instant::now();
+        let spec = CropSpec { cx: t.centre.x, cy: t.centre.y, side, angle: t.angle };
+        crop_into(frame.view(), &spec, t.fill, self.params.channels, &mut self.search_crop);
+        let t1 = Instant::now();
+        let x = self.nets.search_features(self.search_crop.view()).map_err(backbone_err)?;
+        self.times.crop += t1 - t0;
+        self.times.backbone += t1.elapsed();
+        self.times.backbone_runs += 1;
+        Ok(x)
+    }
+
+    fn head(&mut self, z: &Array3<f32>, x: &Array3<f32>) -> Result<HeadOutput, TrackError> {
+        let t0 = Instant::now();
+        let out = self.nets.head(z.view(), x.view()).map_err(backbone_err)?;
+        self.times.head += t0.elapsed();
+        self.times.head_runs += 1;
+        Ok(out)
+    }
+
+    /// One update; `t` changes only after every network run succeeded.
+    fn track(&mut self, frame: &Planar, t: &mut Target) -> Result<Estimate, TrackError> {
+        let p = self.params.clone();
+        let s_z = self.context_side(t.w, t.h);
+        let s_x = s_z * INSTANCE as f64 / EXEMPLAR as f64;
+        let (tw, th) = (t.w * EXEMPLAR as f64 / s_z, t.h * EXEMPLAR as f64 / s_z);
+
+        // Middle scale: every angle of the bank in use.
+        let x_mid = self.search_features(frame, t, s_x)?;
+        let angle_idx = if p.rotation.enabled {
+            let k = p.rotation.per_frame.clamp(1, t.bank.len());
+            nearest_angles(&t.bank_angles, 0.0, k)
+        } else {
+            vec![0]
+        };
+        let mut angle_maps = Vec::with_capacity(angle_idx.len());
+        for &a in &angle_idx {
+            let out = self.head(&t.bank[a], &x_mid)?;
+            let tp = Instant::now();
+            angle_maps.push(self.score(&out, tw, th));
+            self.times.post += tp.elapsed();
+        }
+
+        // R: candidates from Gaussian-averaged angle maps centred on the best few maps.
+        let tp = Instant::now();
+        let crop_to_frame = s_x / INSTANCE as f64;
+        let (sa, ca) = t.angle.sin_cos();
+        let to_frame = |dx: f64, dy: f64, scale: f64| {
+            let (u, v) = (dx * scale, dy * scale);
+            Point::new(t.centre.x + ca * u - sa * v, t.centre.y + sa * u + ca * v)
+        };
+        let cell_offset = |r: usize, c: usize| {
+            let half = (SCORE_CELLS / 2) as f64;
+            ((c as f64 - half) * STRIDE, (r as f64 - half) * STRIDE)
+        };
+        let (mut win_angle, mut win_map) = (0usize, angle_maps[0].windowed.clone());
+        if angle_maps.len() > 1 {
+            let mut order: Vec<usize> = (0..angle_maps.len()).collect();
+            order.sort_by(|&a, &b| argmax(angle_maps[b].windowed.view()).2.total_cmp(&argmax(angle_maps[a].windowed.view()).2));
+            order.truncate(p.rotation.candidates.max(1));
+            let views: Vec<ArrayView2<f32>> = angle_maps.iter().map(|m| m.windowed.view()).collect();
+            let mut candidates = Vec::with_capacity(order.len());
+            let mut fused_maps = Vec::with_capacity(order.len());
+            for &m in &order {
+                let w = gaussian_weights(views.len(), m as f64, p.rotation.sigma);
+                let mut fused = Array2::zeros((SCORE_CELLS, SCORE_CELLS));
+                fuse_maps(&views, &w, &mut fused);
+                let (r, c, v) = argmax(fused.view());
+                let (dx, dy) = cell_offset(r, c);
+                candidates.push((to_frame(dx, dy, crop_to_frame), v as f64));
+                fused_maps.push(fused);
+            }
+            let k = pick_candidate(&candidates, t.centre).min(order.len() - 1);
+            win_angle = order[k];
+            win_map = fused_maps.swap_remove(k);
+        }
+        self.times.post += tp.elapsed();
+
+        // S: other scales with the winning template; Gaussian fusion centred on the best scale.
+        let mut scale_factor = 1.0;
+        let mut win_scored_idx: Option<usize> = None;
+        let mut scale_scored: Vec<Option<Scored>> = Vec::new();
+        if p.scales.count > 1 {
+            let n = p.scales.count;
+            let mid = (n - 1) as f64 / 2.0;
+            let mut maps: Vec<Array2<f32>> = Vec::with_capacity(n);
+            let mut peaks = Vec::with_capacity(n);
+            for i in 0..n {
+                let f = p.scales.step.powf(i as f64 - mid);
+                if (i as f64 - mid).abs() < 1e-9 {
+                    maps.push(win_map.clone());
+                    peaks.push(argmax(win_map.view()).2 as f64);
+                    scale_scored.push(None);
+                    continue;
+                }
+                let x = self.search_features(frame, t, s_x * f)?;
+                let out = self.head(&t.bank[angle_idx[win_angle]], &x)?;
+                let tp = Instant::now();
+                let sc = self.score(&out, tw / f, th / f);
+                peaks.push(argmax(sc.windowed.view()).2 as f64 * p.scales.penalty);
+                maps.push(sc.windowed.clone());
+                scale_scored.push(Some(sc));
+                self.times.post += tp.elapsed();
+            }
+            let tp = Instant::now();
+            let best = (0..n).max_by(|&a, &b| peaks[a].total_cmp(&peaks[b])).unwrap_or(0);
+            let w = gaussian_weights(n, best as f64, p.scales.sigma);
+            let views: Vec<ArrayView2<f32>> = maps.iter().map(|m| m.view()).collect();
+            let mut fused = Array2::zeros((SCORE_CELLS, SCORE_CELLS));
+            fuse_maps(&views, &w, &mut fused);
+            win_map = fused;
+            if (best as f64 - mid).abs() > 1e-9 {
+                scale_factor = p.scales.step.powf(best as f64 - mid);
+                win_scored_idx = Some(best);
+            }
+            self.times.post += tp.elapsed();
+        }
+
+        // Decode at the winning cell of the final map, with the winning (scale, angle) boxes.
+        let tp = Instant::now();
+        let (r, c, _) = argmax(win_map.view());
+        let sc = win_scored_idx.and_then(|i| scale_scored[i].as_ref()).unwrap_or(&angle_maps[win_angle]);
+        let crop_scale = crop_to_frame * scale_factor;
+        let (dx, dy) = (sc.boxes[[0, r, c]] as f64, sc.boxes[[1, r, c]] as f64);
+        let (bw, bh) = (sc.boxes[[2, r, c]] as f64 * crop_scale, sc.boxes[[3, r, c]] as f64 * crop_scale);
+        let score = sc.score[[r, c]] as f64;
+        let lr = sc.penalty[[r, c]] as f64 * score * p.lr;
+        let mut centre = to_frame(dx, dy, crop_scale);
+        if let Some(d) = t.displacement.as_mut() {
+            centre = d.apply(centre);
+        }
+        let (fh, fw) = (frame.dim().1 as f64, frame.dim().2 as f64);
+        if bw.is_finite() && bh.is_finite() && lr.is_finite() {
+            t.w = ((1.0 - lr) * t.w + lr * bw).clamp(MIN_SIDE, fw.max(MIN_SIDE));
+            t.h = ((1.0 - lr) * t.h + lr * bh).clamp(MIN_SIDE, fh.max(MIN_SIDE));
+        }
+        if centre.x.is_finite() && centre.y.is_finite() {
+            t.centre = Point::new(centre.x.clamp(0.0, (fw - 1.0).max(0.0)), centre.y.clamp(0.0, (fh - 1.0).max(0.0)));
+        }
+        if p.rotation.enabled {
+            let rel = t.bank_angles[angle_idx[win_angle]];
+            t.angle = crate::geometry::wrap_angle(t.angle + p.rotation.angle_lr * rel);
+        }
+        self.times.post += tp.elapsed();
+        let region = RotatedRect::new(t.centre.x, t.centre.y, t.w, t.h, t.angle);
+        Ok(Estimate { region, confidence: score, lost: false })
+    }
+}
+
+impl Tracker for NanoTracker {
+    fn initialize(&mut self, frame: &Planar, target: RotatedRect) -> Result<Estimate, TrackError> {
+        if !target.is_valid() {
+            return Err(TrackError::BadRegion(format!("{target:?}")));
+        }
+        let (c, h, w) = frame.dim();
+        if c == 0 || h == 0 || w == 0 {
+            return Err(TrackError::BadFrame(format!("empty frame {c}×{h}×{w}")));
+        }
+        // Without R the tracker is axis-aligned: start from the bounding box of the region.
+        let region = if self.params.rotation.enabled {
+            target
+        } else {
+            RotatedRect::from_rect(&target.bounding_rect())
+        };
+        let fill = channel_mean(frame.view());
+        let s_z = self.context_side(region.w, region.h).round().max(1.0);
+        let r = &self.params.rotation;
+        let step = r.step_deg.to_radians();
+        let bank_angles: Vec<f64> = if r.enabled {
+            (-(r.half_bank as i64)..=r.half_bank as i64).map(|k| k as f64 * step).collect()
+        } else {
+            vec![0.0]
+        };
+        let mut bank = Vec::with_capacity(bank_angles.len());
+        for &rel in &bank_angles {
+            // A crop at angle a0 − rel shows the target rotated by +rel.
+            let spec = CropSpec { cx: region.cx, cy: region.cy, side: s_z, angle: region.angle - rel };
+            crop_into(frame.view(), &spec, fill, self.params.channels, &mut self.template_crop);
+            let z = self.nets.template_features(self.template_crop.view()).map_err(backbone_err)?;
+            debug_assert_eq!(z.dim(), (super::network::CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS));
+            bank.push(z);
+        }
+        let centre = Point::new(region.cx, region.cy);
+        let displacement = self.params.displacement.map(|dp| {
+            let mut d = Displacement::new(dp);
+            d.reset(centre);
+            d
+        });
+        self.target = Some(Target {
+            centre,
+            w: region.w,
+            h: region.h,
+            angle: region.angle,
+            bank,
+            bank_angles,
+            fill,
+            displacement,
+        });
+        Ok(Estimate { region, confidence: 1.0, lost: false })
+    }
+
+    fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {
+        let t = self.target.take().ok_or_else(|| TrackError::BadFrame("update before initialize".into()))?;
+        let (c, h, w) = frame.dim();
+        if c == 0 || h == 0 || w == 0 {
+            self.target = Some(t);
+            return Err(TrackError::BadFrame(format!("empty frame {c}×{h}×{w}")));
+        }
+        let mut t = t;
+        let result = self.track(frame, &mut t);
+        self.target = Some(t);
+        self.times.frames += 1;
+        result
+    }
+}

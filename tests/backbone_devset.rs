@@ -1,0 +1,189 @@
+//! Measurement on real VOT-layout sequences (ignored by default; needs the models and the data):
+//! `ROTRACK_SEQUENCES=../shared/data/sequences cargo test --release --features backbone
+//! --test backbone_devset -- --ignored --nocapture`. Prints mean IoU, zero-overlap frames and the
+//! per-stage cost for each preset (`ROTRACK_PRESETS`, comma-separated; a `+rgb` suffix feeds RGB).
+#![cfg(feature = "backbone")]
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rotrack::backbone::crop::ChannelOrder;
+use rotrack::backbone::nano::{NanoParams, NanoTracker, preset, resolve_model_dir};
+use rotrack::geometry::{Point, Rect, RotatedRect};
+use rotrack::tracking::Tracker;
+
+fn env_path(var: &str, default: &str) -> PathBuf {
+    std::env::var_os(var).map(PathBuf::from).unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(default))
+}
+
+/// Ground truth line → rotated rect (`None` for unannotated frames).
+fn parse_gt(line: &str) -> Option<RotatedRect> {
+    let v: Vec<f64> = line.split(',').filter_map(|s| s.trim().parse().ok()).collect();
+    if v.iter().any(|x| !x.is_finite()) {
+        return None;
+    }
+    match v.len() {
+        4 => Some(RotatedRect::from_rect(&Rect::new(v[0], v[1], v[2], v[3]))),
+        8 => RotatedRect::from_polygon(&(0..4).map(|i| Point::new(v[2 * i], v[2 * i + 1])).collect::<Vec<_>>()),
+        _ => None,
+    }
+}
+
+/// Area polygon of a rotated rect: corners at ±w/2, ±h/2 (pixel areas, not pixel centres).
+fn area_polygon(r: &RotatedRect) -> Vec<(f64, f64)> {
+    let (s, c) = r.angle.sin_cos();
+    [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+        .iter()
+        .map(|&(a, b)| {
+            let (u, v) = (a * r.w / 2.0, b * r.h / 2.0);
+            (r.cx + c * u - s * v, r.cy + s * u + c * v)
+        })
+        .collect()
+}
+
+fn area(p: &[(f64, f64)]) -> f64 {
+    let n = p.len();
+    (0..n).map(|i| p[i].0 * p[(i + 1) % n].1 - p[(i + 1) % n].0 * p[i].1).sum::<f64>().abs() / 2.0
+}
+
+/// Convex polygon intersection (Sutherland–Hodgman; both polygons counter- or clockwise alike).
+fn clip(subject: &[(f64, f64)], clipper: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let orient = {
+        let n = clipper.len();
+        (0..n).map(|i| clipper[i].0 * clipper[(i + 1) % n].1 - clipper[(i + 1) % n].0 * clipper[i].1).sum::<f64>()
+    };
+    let mut out = subject.to_vec();
+    for i in 0..clipper.len() {
+        let (a, b) = (clipper[i], clipper[(i + 1) % clipper.len()]);
+        let side = |p: (f64, f64)| ((b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0)) * orient.signum();
+        let input = std::mem::take(&mut out);
+        for j in 0..input.len() {
+            let (p, q) = (input[j], input[(j + 1) % input.len()]);
+            let (sp, sq) = (side(p), side(q));
+            if sp >= 0.0 {
+                out.push(p);
+            }
+            if (sp >= 0.0) != (sq >= 0.0) {
+                let t = sp / (sp - sq);
+                out.push((p.0 + t * (q.0 - p.0), p.1 + t * (q.1 - p.1)));
+            }
+        }
+        if out.is_empty() {
+            break;
+        }
+    }
+    out
+}
+
+fn iou(a: &RotatedRect, b: &RotatedRect) -> f64 {
+    let (pa, pb) = (area_polygon(a), area_polygon(b));
+    let inter = area(&clip(&pa, &pb));
+    let union = area(&pa) + area(&pb) - inter;
+    if union > 0.0 { inter / union } else { 0.0 }
+}
+
+fn params_for(name: &str, models: &Path) -> Option<NanoParams> {
+    let (base, rgb) = match name.strip_suffix("+rgb") {
+        Some(b) => (b, true),
+        None => (name, false),
+    };
+    let mut p = preset(base)?;
+    p.model_dir = Some(models.to_path_buf());
+    if rgb {
+        p.channels = ChannelOrder::Rgb;
+    }
+    Some(p)
+}
+
+#[test]
+fn iou_of_identical_and_disjoint_boxes() {
+    let a = RotatedRect::new(10.0, 10.0, 4.0, 6.0, 0.3);
+    assert!((iou(&a, &a) - 1.0).abs() < 1e-9);
+    assert_eq!(iou(&a, &RotatedRect::new(100.0, 10.0, 4.0, 6.0, 0.0)), 0.0);
+    let b = RotatedRect::new(12.0, 10.0, 4.0, 4.0, 0.0);
+    let c = RotatedRect::new(10.0, 10.0, 4.0, 4.0, 0.0);
+    assert!((iou(&b, &c) - 8.0 / 24.0).abs() < 1e-9);
+}
+
+#[test]
+#[ignore = "needs ../shared models and sequences; a measurement, minutes long"]
+fn devset_mean_iou_per_preset() {
+    let models = env_path("ROTRACK_MODELS", "../shared/models");
+    let data = env_path("ROTRACK_SEQUENCES", "../shared/data/sequences");
+    let Ok(models) = resolve_model_dir(Some(&models)) else { return };
+    if !models.is_dir() || !data.is_dir() {
+        eprintln!("SKIPPED: models ({}) or sequences ({}) missing", models.display(), data.display());
+        return;
+    }
+    let presets = std::env::var("ROTRACK_PRESETS").unwrap_or_else(|_| "nano,nano-dsr".into());
+    let seqs: Vec<String> = match std::env::var("ROTRACK_SEQS") {
+        Ok(s) => s.split(',').map(String::from).collect(),
+        Err(_) => std::fs::read_to_string(data.join("list.txt")).unwrap().lines().map(String::from).collect(),
+    };
+    let mut plain_iou = None;
+    for name in presets.split(',') {
+        let params = params_for(name, &models).unwrap_or_else(|| panic!("unknown preset {name}"));
+        let (mut total, mut frames, mut zero) = (0.0, 0usize, 0usize);
+        let mut times = rotrack::backbone::nano::StageTimes::default();
+        let mut wall = 0.0;
+        for seq in &seqs {
+            let dir = data.join(seq);
+            let gt: Vec<Option<RotatedRect>> =
+                std::fs::read_to_string(dir.join("groundtruth.txt")).unwrap().lines().map(parse_gt).collect();
+            let mut images: Vec<PathBuf> = std::fs::read_dir(dir.join("color"))
+                .unwrap()
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "jpg" || x == "png"))
+                .collect();
+            images.sort();
+            let Some(init) = gt.first().copied().flatten() else { continue };
+            let mut tracker = NanoTracker::new(params.clone()).unwrap();
+            let (mut s_total, mut s_frames) = (0.0, 0usize);
+            for (k, path) in images.iter().enumerate().take(gt.len()) {
+                let frame = rotrack::imaging::decode::load(path).unwrap();
+                let t0 = Instant::now();
+                let est = if k == 0 { tracker.initialize(&frame, init) } else { tracker.update(&frame) }.unwrap();
+                if k > 0 {
+                    wall += t0.elapsed().as_secs_f64();
+                }
+                if let (true, Some(g)) = (k > 0, gt[k]) {
+                    let v = iou(&est.region, &g);
+                    s_total += v;
+                    s_frames += 1;
+                    zero += (v == 0.0) as usize;
+                }
+            }
+            let st = tracker.stage_times();
+            times.frames += st.frames;
+            times.crop += st.crop;
+            times.backbone += st.backbone;
+            times.head += st.head;
+            times.post += st.post;
+            times.backbone_runs += st.backbone_runs;
+            times.head_runs += st.head_runs;
+            eprintln!("{name:>12} {seq:<18} mean IoU {:.3} ({s_frames} frames)", s_total / s_frames.max(1) as f64);
+            total += s_total;
+            frames += s_frames;
+        }
+        let n = times.frames.max(1) as f64;
+        let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3 / n;
+        let mean = total / frames.max(1) as f64;
+        eprintln!(
+            "{name:>12} ALL mean IoU {mean:.4} over {frames} frames, {zero} zero-overlap frames; per frame: crop {:.2} ms, backbone {:.2} ms ({:.1} runs), head {:.2} ms ({:.1} runs), post {:.2} ms, update {:.2} ms",
+            ms(times.crop),
+            ms(times.backbone),
+            times.backbone_runs as f64 / n,
+            ms(times.head),
+            times.head_runs as f64 / n,
+            ms(times.post),
+            wall * 1e3 / n
+        );
+        if name == "nano" {
+            plain_iou = Some(mean);
+        }
+    }
+    // Plain NanoTrack v2 must track these sequences sensibly (OpenCV's port: mean IoU ≈ 0.7).
+    if let Some(m) = plain_iou {
+        assert!(m > 0.5, "nano mean IoU {m:.3}");
+    }
+}
