@@ -4,11 +4,14 @@
 //! per-stage cost for each preset (`ROTRACK_PRESETS`, comma-separated; a `+rgb` suffix feeds RGB).
 #![cfg(feature = "backbone")]
 
+mod backbone_common;
+
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use rotrack::backbone::crop::ChannelOrder;
-use rotrack::backbone::nano::{NanoParams, NanoTracker, preset, resolve_model_dir};
+use rotrack::backbone::nano::{NanoParams, NanoTracker, preset};
+use backbone_common::iou;
 use rotrack::geometry::{Point, Rect, RotatedRect};
 use rotrack::tracking::Tracker;
 
@@ -27,59 +30,6 @@ fn parse_gt(line: &str) -> Option<RotatedRect> {
         8 => RotatedRect::from_polygon(&(0..4).map(|i| Point::new(v[2 * i], v[2 * i + 1])).collect::<Vec<_>>()),
         _ => None,
     }
-}
-
-/// Area polygon of a rotated rect: corners at ±w/2, ±h/2 (pixel areas, not pixel centres).
-fn area_polygon(r: &RotatedRect) -> Vec<(f64, f64)> {
-    let (s, c) = r.angle.sin_cos();
-    [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
-        .iter()
-        .map(|&(a, b)| {
-            let (u, v) = (a * r.w / 2.0, b * r.h / 2.0);
-            (r.cx + c * u - s * v, r.cy + s * u + c * v)
-        })
-        .collect()
-}
-
-fn area(p: &[(f64, f64)]) -> f64 {
-    let n = p.len();
-    (0..n).map(|i| p[i].0 * p[(i + 1) % n].1 - p[(i + 1) % n].0 * p[i].1).sum::<f64>().abs() / 2.0
-}
-
-/// Convex polygon intersection (Sutherland–Hodgman; both polygons counter- or clockwise alike).
-fn clip(subject: &[(f64, f64)], clipper: &[(f64, f64)]) -> Vec<(f64, f64)> {
-    let orient = {
-        let n = clipper.len();
-        (0..n).map(|i| clipper[i].0 * clipper[(i + 1) % n].1 - clipper[(i + 1) % n].0 * clipper[i].1).sum::<f64>()
-    };
-    let mut out = subject.to_vec();
-    for i in 0..clipper.len() {
-        let (a, b) = (clipper[i], clipper[(i + 1) % clipper.len()]);
-        let side = |p: (f64, f64)| ((b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0)) * orient.signum();
-        let input = std::mem::take(&mut out);
-        for j in 0..input.len() {
-            let (p, q) = (input[j], input[(j + 1) % input.len()]);
-            let (sp, sq) = (side(p), side(q));
-            if sp >= 0.0 {
-                out.push(p);
-            }
-            if (sp >= 0.0) != (sq >= 0.0) {
-                let t = sp / (sp - sq);
-                out.push((p.0 + t * (q.0 - p.0), p.1 + t * (q.1 - p.1)));
-            }
-        }
-        if out.is_empty() {
-            break;
-        }
-    }
-    out
-}
-
-fn iou(a: &RotatedRect, b: &RotatedRect) -> f64 {
-    let (pa, pb) = (area_polygon(a), area_polygon(b));
-    let inter = area(&clip(&pa, &pb));
-    let union = area(&pa) + area(&pb) - inter;
-    if union > 0.0 { inter / union } else { 0.0 }
 }
 
 fn params_for(name: &str, models: &Path) -> Option<NanoParams> {
@@ -108,11 +58,10 @@ fn iou_of_identical_and_disjoint_boxes() {
 #[test]
 #[ignore = "needs ../shared models and sequences; a measurement, minutes long"]
 fn devset_mean_iou_per_preset() {
-    let models = env_path("ROTRACK_MODELS", "../shared/models");
+    let Some(models) = backbone_common::model_dir() else { return };
     let data = env_path("ROTRACK_SEQUENCES", "../shared/data/sequences");
-    let Ok(models) = resolve_model_dir(Some(&models)) else { return };
-    if !models.is_dir() || !data.is_dir() {
-        eprintln!("SKIPPED: models ({}) or sequences ({}) missing", models.display(), data.display());
+    if !data.is_dir() {
+        eprintln!("SKIPPED: sequences not found at {} (set ROTRACK_SEQUENCES)", data.display());
         return;
     }
     let presets = std::env::var("ROTRACK_PRESETS").unwrap_or_else(|_| "nano,nano-dsr".into());

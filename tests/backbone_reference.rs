@@ -2,26 +2,12 @@
 //! (reference values from `scripts/backbone_reference.py`, stored in `tests/data/`).
 #![cfg(feature = "backbone")]
 
-use std::path::PathBuf;
+mod backbone_common;
 
 use ndarray::Array3;
-use rotrack::backbone::nano::resolve_model_dir;
+use backbone_common::model_dir;
 use rotrack::backbone::network::{BackboneError, Networks};
 use serde_json::Value;
-
-/// The models root: `ROTRACK_MODELS`, else `../shared/models` beside the crate; `None` to skip.
-fn model_dir() -> Option<PathBuf> {
-    let root = std::env::var_os("ROTRACK_MODELS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models"));
-    let dir = resolve_model_dir(Some(&root)).ok()?;
-    if dir.join(rotrack::backbone::network::BACKBONE_FILE).is_file() {
-        Some(dir)
-    } else {
-        eprintln!("SKIPPED: NanoTrack v2 models not found under {} (set ROTRACK_MODELS)", root.display());
-        None
-    }
-}
 
 /// Same formula as `pattern()` in the script.
 fn pattern(side: usize) -> Array3<f32> {

@@ -36,7 +36,7 @@ pub enum BackboneError {
     Shape { stage: &'static str, got: Vec<usize>, expected: Vec<usize> },
 }
 
-type Plan = Arc<TypedRunnableModel<TypedFact, Box<dyn TypedOp>>>;
+type Plan = Arc<TypedRunnableModel>;
 type State = TypedSimpleState;
 
 /// The three optimised plans and one reusable run state each.
