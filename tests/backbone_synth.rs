@@ -42,5 +42,8 @@ fn nano_dsr_follows_a_rotating_target() {
     assert!(dsr_iou > plain_iou + 0.05, "R gains nothing: nano-dsr {dsr_iou:.3} vs nano {plain_iou:.3}");
 }
 
-const BOUND_DSR: f64 = 0.0;
-const BOUND_ANGLE_DEG: f64 = 180.0;
+/// Measured 0.790 (nano: 0.650) with tract 0.23.10 on x86-64; the margin absorbs float and
+/// platform differences, not a weaker tracker.
+const BOUND_DSR: f64 = 0.70;
+/// Measured 12.2° (nano, which never rotates: 41.3°).
+const BOUND_ANGLE_DEG: f64 = 20.0;
