@@ -9,14 +9,16 @@ mod backbone_common;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use backbone_common::iou;
 use rotrack::backbone::crop::ChannelOrder;
 use rotrack::backbone::nano::{NanoParams, NanoTracker, preset};
-use backbone_common::iou;
 use rotrack::geometry::{Point, Rect, RotatedRect};
 use rotrack::tracking::Tracker;
 
 fn env_path(var: &str, default: &str) -> PathBuf {
-    std::env::var_os(var).map(PathBuf::from).unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(default))
+    std::env::var_os(var)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(default))
 }
 
 /// Ground truth line → rotated rect (`None` for unannotated frames).
@@ -58,16 +60,25 @@ fn iou_of_identical_and_disjoint_boxes() {
 #[test]
 #[ignore = "needs ../shared models and sequences; a measurement, minutes long"]
 fn devset_mean_iou_per_preset() {
-    let Some(models) = backbone_common::model_dir() else { return };
+    let Some(models) = backbone_common::model_dir() else {
+        return;
+    };
     let data = env_path("ROTRACK_SEQUENCES", "../shared/data/sequences");
     if !data.is_dir() {
-        eprintln!("SKIPPED: sequences not found at {} (set ROTRACK_SEQUENCES)", data.display());
+        eprintln!(
+            "SKIPPED: sequences not found at {} (set ROTRACK_SEQUENCES)",
+            data.display()
+        );
         return;
     }
     let presets = std::env::var("ROTRACK_PRESETS").unwrap_or_else(|_| "nano,nano-dsr".into());
     let seqs: Vec<String> = match std::env::var("ROTRACK_SEQS") {
         Ok(s) => s.split(',').map(String::from).collect(),
-        Err(_) => std::fs::read_to_string(data.join("list.txt")).unwrap().lines().map(String::from).collect(),
+        Err(_) => std::fs::read_to_string(data.join("list.txt"))
+            .unwrap()
+            .lines()
+            .map(String::from)
+            .collect(),
     };
     let mut plain_iou = None;
     for name in presets.split(',') {
@@ -77,21 +88,31 @@ fn devset_mean_iou_per_preset() {
         let mut wall = 0.0;
         for seq in &seqs {
             let dir = data.join(seq);
-            let gt: Vec<Option<RotatedRect>> =
-                std::fs::read_to_string(dir.join("groundtruth.txt")).unwrap().lines().map(parse_gt).collect();
+            let gt: Vec<Option<RotatedRect>> = std::fs::read_to_string(dir.join("groundtruth.txt"))
+                .unwrap()
+                .lines()
+                .map(parse_gt)
+                .collect();
             let mut images: Vec<PathBuf> = std::fs::read_dir(dir.join("color"))
                 .unwrap()
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|p| p.extension().is_some_and(|x| x == "jpg" || x == "png"))
                 .collect();
             images.sort();
-            let Some(init) = gt.first().copied().flatten() else { continue };
+            let Some(init) = gt.first().copied().flatten() else {
+                continue;
+            };
             let mut tracker = NanoTracker::new(params.clone()).unwrap();
             let (mut s_total, mut s_frames) = (0.0, 0usize);
             for (k, path) in images.iter().enumerate().take(gt.len()) {
                 let frame = rotrack::imaging::decode::load(path).unwrap();
                 let t0 = Instant::now();
-                let est = if k == 0 { tracker.initialize(&frame, init) } else { tracker.update(&frame) }.unwrap();
+                let est = if k == 0 {
+                    tracker.initialize(&frame, init)
+                } else {
+                    tracker.update(&frame)
+                }
+                .unwrap();
                 if k > 0 {
                     wall += t0.elapsed().as_secs_f64();
                 }
@@ -110,7 +131,10 @@ fn devset_mean_iou_per_preset() {
             times.post += st.post;
             times.backbone_runs += st.backbone_runs;
             times.head_runs += st.head_runs;
-            eprintln!("{name:>12} {seq:<18} mean IoU {:.3} ({s_frames} frames)", s_total / s_frames.max(1) as f64);
+            eprintln!(
+                "{name:>12} {seq:<18} mean IoU {:.3} ({s_frames} frames)",
+                s_total / s_frames.max(1) as f64
+            );
             total += s_total;
             frames += s_frames;
         }

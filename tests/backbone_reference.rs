@@ -4,14 +4,16 @@
 
 mod backbone_common;
 
-use ndarray::Array3;
 use backbone_common::model_dir;
+use ndarray::Array3;
 use rotrack::backbone::network::{BackboneError, Networks};
 use serde_json::Value;
 
 /// Same formula as `pattern()` in the script.
 fn pattern(side: usize) -> Array3<f32> {
-    Array3::from_shape_fn((3, side, side), |(c, i, j)| ((i * 7 + j * 13 + c * 50 + (i * j) % 31) % 256) as f32)
+    Array3::from_shape_fn((3, side, side), |(c, i, j)| {
+        ((i * 7 + j * 13 + c * 50 + (i * j) % 31) % 256) as f32
+    })
 }
 
 fn reference() -> Value {
@@ -21,7 +23,12 @@ fn reference() -> Value {
 
 /// Compares `got` with one summary of the reference; returns the largest relative-or-absolute error.
 fn compare(name: &str, got: &Array3<f32>, r: &Value) -> f64 {
-    let shape: Vec<usize> = r["shape"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as usize).collect();
+    let shape: Vec<usize> = r["shape"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap() as usize)
+        .collect();
     assert_eq!(got.shape(), shape.as_slice(), "{name} shape");
     let err = |a: f64, b: f64| (a - b).abs() / b.abs().max(1.0);
     let mut worst: f64 = 0.0;

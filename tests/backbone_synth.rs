@@ -35,11 +35,21 @@ fn run(name: &str, cfg: &SynthConfig) -> Option<(f64, f64)> {
 #[test]
 fn nano_dsr_follows_a_rotating_target() {
     let cfg = SynthConfig::rotating();
-    let Some((dsr_iou, dsr_angle)) = run("nano-dsr", &cfg) else { return };
-    let Some((plain_iou, _)) = run("nano", &cfg) else { return };
+    let Some((dsr_iou, dsr_angle)) = run("nano-dsr", &cfg) else {
+        return;
+    };
+    let Some((plain_iou, _)) = run("nano", &cfg) else {
+        return;
+    };
     assert!(dsr_iou >= BOUND_DSR, "nano-dsr mean IoU {dsr_iou:.3} < {BOUND_DSR}");
-    assert!(dsr_angle <= BOUND_ANGLE_DEG, "nano-dsr mean angle error {dsr_angle:.1}° > {BOUND_ANGLE_DEG}°");
-    assert!(dsr_iou > plain_iou + 0.05, "R gains nothing: nano-dsr {dsr_iou:.3} vs nano {plain_iou:.3}");
+    assert!(
+        dsr_angle <= BOUND_ANGLE_DEG,
+        "nano-dsr mean angle error {dsr_angle:.1}° > {BOUND_ANGLE_DEG}°"
+    );
+    assert!(
+        dsr_iou > plain_iou + 0.05,
+        "R gains nothing: nano-dsr {dsr_iou:.3} vs nano {plain_iou:.3}"
+    );
 }
 
 /// Measured 0.790 (nano: 0.650) with tract 0.23.10 on x86-64; the margin absorbs float and

@@ -90,7 +90,11 @@ pub fn crop_into(frame: ArrayView3<f32>, spec: &CropSpec, fill: [f32; 3], order:
             for k in 0..3 {
                 let mut acc = 0.0f32;
                 for (&(xx, yy), &wt) in corners.iter().zip(&weights) {
-                    let val = if inside(xx, yy) { frame[[src[k], yy as usize, xx as usize]] } else { fill_net[k] };
+                    let val = if inside(xx, yy) {
+                        frame[[src[k], yy as usize, xx as usize]]
+                    } else {
+                        fill_net[k]
+                    };
                     acc += wt * val;
                 }
                 out[[k, i, j]] = acc;
@@ -108,11 +112,33 @@ mod tests {
         let frame = Array3::from_shape_fn((3, 6, 8), |(k, i, j)| (k * 100 + i * 10 + j) as f32);
         let mut out = Array3::zeros((3, 4, 4));
         // Centre (1.5, 1.5), side 4: samples x, y in {0, 1, 2, 3}.
-        crop_into(frame.view(), &CropSpec { cx: 1.5, cy: 1.5, side: 4.0, angle: 0.0 }, [0.0; 3], ChannelOrder::Bgr, &mut out);
+        crop_into(
+            frame.view(),
+            &CropSpec {
+                cx: 1.5,
+                cy: 1.5,
+                side: 4.0,
+                angle: 0.0,
+            },
+            [0.0; 3],
+            ChannelOrder::Bgr,
+            &mut out,
+        );
         assert_eq!(out[[0, 2, 3]], frame[[2, 2, 3]]);
         assert_eq!(out[[2, 1, 0]], frame[[0, 1, 0]]);
         let mut out = Array3::zeros((3, 3, 3));
-        crop_into(frame.view(), &CropSpec { cx: 0.0, cy: 0.0, side: 3.0, angle: 0.0 }, [7.0, 8.0, 9.0], ChannelOrder::Rgb, &mut out);
+        crop_into(
+            frame.view(),
+            &CropSpec {
+                cx: 0.0,
+                cy: 0.0,
+                side: 3.0,
+                angle: 0.0,
+            },
+            [7.0, 8.0, 9.0],
+            ChannelOrder::Rgb,
+            &mut out,
+        );
         assert_eq!(out[[0, 0, 0]], 7.0);
         assert_eq!(out[[2, 0, 2]], 9.0);
         assert_eq!(out[[1, 1, 1]], frame[[1, 0, 0]]);
@@ -122,7 +148,12 @@ mod tests {
     fn quarter_turn_maps_columns_to_rows() {
         let frame = Array3::from_shape_fn((1, 5, 5), |(_, i, j)| (i * 5 + j) as f32);
         let mut out = Array3::zeros((3, 5, 5));
-        let spec = CropSpec { cx: 2.0, cy: 2.0, side: 5.0, angle: std::f64::consts::FRAC_PI_2 };
+        let spec = CropSpec {
+            cx: 2.0,
+            cy: 2.0,
+            side: 5.0,
+            angle: std::f64::consts::FRAC_PI_2,
+        };
         crop_into(frame.view(), &spec, [0.0; 3], ChannelOrder::Rgb, &mut out);
         // u = +2 (j = 4), v = 0 maps to (x, y) = (2, 4).
         assert!((out[[0, 2, 4]] - frame[[0, 4, 2]]).abs() < 1e-4);

@@ -41,7 +41,12 @@ pub struct ScaleParams {
 
 impl Default for ScaleParams {
     fn default() -> Self {
-        Self { count: 1, step: 1.0375, penalty: 0.9745, sigma: 0.4 }
+        Self {
+            count: 1,
+            step: 1.0375,
+            penalty: 0.9745,
+            sigma: 0.4,
+        }
     }
 }
 
@@ -71,7 +76,15 @@ pub struct RotationParams {
 
 impl Default for RotationParams {
     fn default() -> Self {
-        Self { enabled: false, step_deg: 10.0, half_bank: 2, per_frame: 5, candidates: 3, sigma: 1.27, angle_lr: 0.3 }
+        Self {
+            enabled: false,
+            step_deg: 10.0,
+            half_bank: 2,
+            per_frame: 5,
+            candidates: 3,
+            sigma: 1.27,
+            angle_lr: 0.3,
+        }
     }
 }
 
@@ -126,15 +139,37 @@ pub const PRESETS: &[&str] = &["nano", "nano-d", "nano-ds", "nano-r", "nano-dr",
 pub fn preset(name: &str) -> Option<NanoParams> {
     let plain = NanoParams::default();
     let d = Some(DisplacementParams::default());
-    let s = ScaleParams { count: 3, ..ScaleParams::default() };
-    let r = RotationParams { enabled: true, ..RotationParams::default() };
+    let s = ScaleParams {
+        count: 3,
+        ..ScaleParams::default()
+    };
+    let r = RotationParams {
+        enabled: true,
+        ..RotationParams::default()
+    };
     Some(match name {
         "nano" => plain,
-        "nano-d" => NanoParams { displacement: d, ..plain },
-        "nano-ds" => NanoParams { displacement: d, scales: s, ..plain },
+        "nano-d" => NanoParams {
+            displacement: d,
+            ..plain
+        },
+        "nano-ds" => NanoParams {
+            displacement: d,
+            scales: s,
+            ..plain
+        },
         "nano-r" => NanoParams { rotation: r, ..plain },
-        "nano-dr" => NanoParams { displacement: d, rotation: r, ..plain },
-        "nano-dsr" => NanoParams { displacement: d, scales: s, rotation: r, ..plain },
+        "nano-dr" => NanoParams {
+            displacement: d,
+            rotation: r,
+            ..plain
+        },
+        "nano-dsr" => NanoParams {
+            displacement: d,
+            scales: s,
+            rotation: r,
+            ..plain
+        },
         _ => return None,
     })
 }
@@ -150,7 +185,9 @@ pub fn resolve_model_dir(param: Option<&Path>) -> Result<PathBuf, TrackError> {
     let base = match param {
         Some(p) => p.to_path_buf(),
         None => std::env::var_os(MODELS_ENV).map(PathBuf::from).ok_or_else(|| {
-            TrackError::Unavailable(format!("no model directory: set model_dir or the {MODELS_ENV} environment variable"))
+            TrackError::Unavailable(format!(
+                "no model directory: set model_dir or the {MODELS_ENV} environment variable"
+            ))
         })?,
     };
     let nested = base.join(NANO_SUBDIR);
@@ -217,12 +254,18 @@ fn hanning(n: usize) -> Vec<f32> {
     if n < 2 {
         return vec![1.0; n];
     }
-    (0..n).map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos()) as f32).collect()
+    (0..n)
+        .map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos()) as f32)
+        .collect()
 }
 
 /// `max(r, 1/r)`.
 fn change(r: f64) -> f64 {
-    if r > 0.0 && r.is_finite() { r.max(1.0 / r) } else { f64::INFINITY }
+    if r > 0.0 && r.is_finite() {
+        r.max(1.0 / r)
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// `√((w+p)(h+p))`, `p = (w+h)/2`.
@@ -298,7 +341,11 @@ impl NanoTracker {
                 let (w, h) = (x2 - x1, y2 - y1);
                 let sc = change(padded_size(w, h) / target_sz);
                 let rc = change(target_ratio / (w / h));
-                let pen = if (sc * rc).is_finite() { (-(sc * rc - 1.0) * k).exp() } else { 0.0 } as f32;
+                let pen = if (sc * rc).is_finite() {
+                    (-(sc * rc - 1.0) * k).exp()
+                } else {
+                    0.0
+                } as f32;
                 let s = if s.is_finite() { s } else { 0.0 };
                 scored.score[[r, c]] = s;
                 scored.penalty[[r, c]] = pen;
@@ -315,10 +362,18 @@ impl NanoTracker {
     /// Crops the search region at relative scale `factor` and runs the backbone.
     fn search_features(&mut self, frame: &Planar, t: &Target, side: f64) -> Result<Array3<f32>, TrackError> {
         let t0 = Instant::now();
-        let spec = CropSpec { cx: t.centre.x, cy: t.centre.y, side, angle: t.angle };
+        let spec = CropSpec {
+            cx: t.centre.x,
+            cy: t.centre.y,
+            side,
+            angle: t.angle,
+        };
         crop_into(frame.view(), &spec, t.fill, self.params.channels, &mut self.search_crop);
         let t1 = Instant::now();
-        let x = self.nets.search_features(self.search_crop.view()).map_err(backbone_err)?;
+        let x = self
+            .nets
+            .search_features(self.search_crop.view())
+            .map_err(backbone_err)?;
         self.times.crop += t1 - t0;
         self.times.backbone += t1.elapsed();
         self.times.backbone_runs += 1;
@@ -371,7 +426,11 @@ impl NanoTracker {
         let (mut win_angle, mut win_map) = (0usize, angle_maps[0].windowed.clone());
         if angle_maps.len() > 1 {
             let mut order: Vec<usize> = (0..angle_maps.len()).collect();
-            order.sort_by(|&a, &b| argmax(angle_maps[b].windowed.view()).2.total_cmp(&argmax(angle_maps[a].windowed.view()).2));
+            order.sort_by(|&a, &b| {
+                argmax(angle_maps[b].windowed.view())
+                    .2
+                    .total_cmp(&argmax(angle_maps[a].windowed.view()).2)
+            });
             order.truncate(p.rotation.candidates.max(1));
             let views: Vec<ArrayView2<f32>> = angle_maps.iter().map(|m| m.windowed.view()).collect();
             let mut candidates = Vec::with_capacity(order.len());
@@ -434,10 +493,15 @@ impl NanoTracker {
         // Decode at the winning cell of the final map, with the winning (scale, angle) boxes.
         let tp = Instant::now();
         let (r, c, _) = argmax(win_map.view());
-        let sc = win_scored_idx.and_then(|i| scale_scored[i].as_ref()).unwrap_or(&angle_maps[win_angle]);
+        let sc = win_scored_idx
+            .and_then(|i| scale_scored[i].as_ref())
+            .unwrap_or(&angle_maps[win_angle]);
         let crop_scale = crop_to_frame * scale_factor;
         let (dx, dy) = (sc.boxes[[0, r, c]] as f64, sc.boxes[[1, r, c]] as f64);
-        let (bw, bh) = (sc.boxes[[2, r, c]] as f64 * crop_scale, sc.boxes[[3, r, c]] as f64 * crop_scale);
+        let (bw, bh) = (
+            sc.boxes[[2, r, c]] as f64 * crop_scale,
+            sc.boxes[[3, r, c]] as f64 * crop_scale,
+        );
         let score = sc.score[[r, c]] as f64;
         let lr = sc.penalty[[r, c]] as f64 * score * p.lr;
         let mut centre = to_frame(dx, dy, crop_scale);
@@ -450,7 +514,10 @@ impl NanoTracker {
             t.h = ((1.0 - lr) * t.h + lr * bh).clamp(MIN_SIDE, fh.max(MIN_SIDE));
         }
         if centre.x.is_finite() && centre.y.is_finite() {
-            t.centre = Point::new(centre.x.clamp(0.0, (fw - 1.0).max(0.0)), centre.y.clamp(0.0, (fh - 1.0).max(0.0)));
+            t.centre = Point::new(
+                centre.x.clamp(0.0, (fw - 1.0).max(0.0)),
+                centre.y.clamp(0.0, (fh - 1.0).max(0.0)),
+            );
         }
         if p.rotation.enabled {
             let rel = t.bank_angles[angle_idx[win_angle]];
@@ -458,7 +525,11 @@ impl NanoTracker {
         }
         self.times.post += tp.elapsed();
         let region = RotatedRect::new(t.centre.x, t.centre.y, t.w, t.h, t.angle);
-        Ok(Estimate { region, confidence: score, lost: false })
+        Ok(Estimate {
+            region,
+            confidence: score,
+            lost: false,
+        })
     }
 }
 
@@ -482,16 +553,26 @@ impl Tracker for NanoTracker {
         let r = &self.params.rotation;
         let step = r.step_deg.to_radians();
         let bank_angles: Vec<f64> = if r.enabled {
-            (-(r.half_bank as i64)..=r.half_bank as i64).map(|k| k as f64 * step).collect()
+            (-(r.half_bank as i64)..=r.half_bank as i64)
+                .map(|k| k as f64 * step)
+                .collect()
         } else {
             vec![0.0]
         };
         let mut bank = Vec::with_capacity(bank_angles.len());
         for &rel in &bank_angles {
             // A crop at angle a0 − rel shows the target rotated by +rel.
-            let spec = CropSpec { cx: region.cx, cy: region.cy, side: s_z, angle: region.angle - rel };
+            let spec = CropSpec {
+                cx: region.cx,
+                cy: region.cy,
+                side: s_z,
+                angle: region.angle - rel,
+            };
             crop_into(frame.view(), &spec, fill, self.params.channels, &mut self.template_crop);
-            let z = self.nets.template_features(self.template_crop.view()).map_err(backbone_err)?;
+            let z = self
+                .nets
+                .template_features(self.template_crop.view())
+                .map_err(backbone_err)?;
             debug_assert_eq!(z.dim(), (super::network::CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS));
             bank.push(z);
         }
@@ -511,11 +592,18 @@ impl Tracker for NanoTracker {
             fill,
             displacement,
         });
-        Ok(Estimate { region, confidence: 1.0, lost: false })
+        Ok(Estimate {
+            region,
+            confidence: 1.0,
+            lost: false,
+        })
     }
 
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {
-        let t = self.target.take().ok_or_else(|| TrackError::BadFrame("update before initialize".into()))?;
+        let t = self
+            .target
+            .take()
+            .ok_or_else(|| TrackError::BadFrame("update before initialize".into()))?;
         let (c, h, w) = frame.dim();
         if c == 0 || h == 0 || w == 0 {
             self.target = Some(t);

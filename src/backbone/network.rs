@@ -33,7 +33,11 @@ pub enum BackboneError {
     #[error("inference failed in the {stage} network: {message}")]
     Inference { stage: &'static str, message: String },
     #[error("{stage} input has shape {got:?}, expected {expected:?}")]
-    Shape { stage: &'static str, got: Vec<usize>, expected: Vec<usize> },
+    Shape {
+        stage: &'static str,
+        got: Vec<usize>,
+        expected: Vec<usize>,
+    },
 }
 
 type Plan = Arc<TypedRunnableModel>;
@@ -62,41 +66,66 @@ pub struct HeadOutput {
 }
 
 fn load_plan(path: &Path, input: Option<[usize; 4]>) -> Result<Plan, BackboneError> {
-    let err = |e: TractError| BackboneError::Load { path: path.to_path_buf(), message: format!("{e:#}") };
-    let mut model = tract_onnx::onnx().with_ignore_value_info(true).model_for_path(path).map_err(err)?;
+    let err = |e: TractError| BackboneError::Load {
+        path: path.to_path_buf(),
+        message: format!("{e:#}"),
+    };
+    let mut model = tract_onnx::onnx()
+        .with_ignore_value_info(true)
+        .model_for_path(path)
+        .map_err(err)?;
     if let Some(shape) = input {
-        model = model.with_input_fact(0, InferenceFact::dt_shape(f32::datum_type(), shape)).map_err(err)?;
+        model = model
+            .with_input_fact(0, InferenceFact::dt_shape(f32::datum_type(), shape))
+            .map_err(err)?;
     } else {
         model = model
-            .with_input_fact(0, InferenceFact::dt_shape(f32::datum_type(), [1, CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS]))
+            .with_input_fact(
+                0,
+                InferenceFact::dt_shape(f32::datum_type(), [1, CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS]),
+            )
             .map_err(err)?
-            .with_input_fact(1, InferenceFact::dt_shape(f32::datum_type(), [1, CHANNELS, SCORE_CELLS, SCORE_CELLS]))
+            .with_input_fact(
+                1,
+                InferenceFact::dt_shape(f32::datum_type(), [1, CHANNELS, SCORE_CELLS, SCORE_CELLS]),
+            )
             .map_err(err)?;
     }
     model.into_optimized().map_err(err)?.into_runnable().map_err(err)
 }
 
 fn spawn(plan: &Plan, path: &Path) -> Result<State, BackboneError> {
-    plan.spawn().map_err(|e| BackboneError::Load { path: path.to_path_buf(), message: format!("{e:#}") })
+    plan.spawn().map_err(|e| BackboneError::Load {
+        path: path.to_path_buf(),
+        message: format!("{e:#}"),
+    })
 }
 
 fn check_shape(stage: &'static str, got: &[usize], expected: &[usize]) -> Result<(), BackboneError> {
     if got == expected {
         Ok(())
     } else {
-        Err(BackboneError::Shape { stage, got: got.to_vec(), expected: expected.to_vec() })
+        Err(BackboneError::Shape {
+            stage,
+            got: got.to_vec(),
+            expected: expected.to_vec(),
+        })
     }
 }
 
 fn tensor(stage: &'static str, data: ArrayView3<f32>) -> Result<TValue, BackboneError> {
     let (c, h, w) = data.dim();
     let contiguous = data.as_standard_layout();
-    let slice = contiguous
-        .as_slice()
-        .ok_or(BackboneError::Inference { stage, message: "input is not contiguous".into() })?;
+    let slice = contiguous.as_slice().ok_or(BackboneError::Inference {
+        stage,
+        message: "input is not contiguous".into(),
+    })?;
     Tensor::from_shape(&[1, c, h, w], slice)
         .map(TValue::from)
-        .map_err(|e| BackboneError::Inference { stage, message: format!("{e:#}") })
+        .map_err(|e| BackboneError::Inference {
+            stage,
+            message: format!("{e:#}"),
+        })
 }
 
 fn output3(stage: &'static str, v: &TValue, expected: [usize; 3]) -> Result<Array3<f32>, BackboneError> {
@@ -124,7 +153,11 @@ impl Networks {
         let template = load_plan(&bb, Some([1, 3, EXEMPLAR, EXEMPLAR]))?;
         let search = load_plan(&bb, Some([1, 3, INSTANCE, INSTANCE]))?;
         let head = load_plan(&hd, None)?;
-        Ok(Self { template: spawn(&template, &bb)?, search: spawn(&search, &bb)?, head: spawn(&head, &hd)? })
+        Ok(Self {
+            template: spawn(&template, &bb)?,
+            search: spawn(&search, &bb)?,
+            head: spawn(&head, &hd)?,
+        })
     }
 
     /// Template features `(48, 8, 8)` of a `(3, 127, 127)` crop (raw 0–255, network channel order).
@@ -133,8 +166,14 @@ impl Networks {
         let out = self
             .template
             .run(tvec![tensor("template", crop)?])
-            .map_err(|e| BackboneError::Inference { stage: "template", message: format!("{e:#}") })?;
-        let first = out.first().ok_or(BackboneError::Inference { stage: "template", message: "no output".into() })?;
+            .map_err(|e| BackboneError::Inference {
+                stage: "template",
+                message: format!("{e:#}"),
+            })?;
+        let first = out.first().ok_or(BackboneError::Inference {
+            stage: "template",
+            message: "no output".into(),
+        })?;
         output3("template", first, [CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS])
     }
 
@@ -144,8 +183,14 @@ impl Networks {
         let out = self
             .search
             .run(tvec![tensor("search", crop)?])
-            .map_err(|e| BackboneError::Inference { stage: "search", message: format!("{e:#}") })?;
-        let first = out.first().ok_or(BackboneError::Inference { stage: "search", message: "no output".into() })?;
+            .map_err(|e| BackboneError::Inference {
+                stage: "search",
+                message: format!("{e:#}"),
+            })?;
+        let first = out.first().ok_or(BackboneError::Inference {
+            stage: "search",
+            message: "no output".into(),
+        })?;
         output3("search", first, [CHANNELS, SCORE_CELLS, SCORE_CELLS])
     }
 
@@ -156,9 +201,15 @@ impl Networks {
         let out = self
             .head
             .run(tvec![tensor("head", template)?, tensor("head", search)?])
-            .map_err(|e| BackboneError::Inference { stage: "head", message: format!("{e:#}") })?;
+            .map_err(|e| BackboneError::Inference {
+                stage: "head",
+                message: format!("{e:#}"),
+            })?;
         if out.len() != 2 {
-            return Err(BackboneError::Inference { stage: "head", message: format!("{} outputs, expected 2", out.len()) });
+            return Err(BackboneError::Inference {
+                stage: "head",
+                message: format!("{} outputs, expected 2", out.len()),
+            });
         }
         Ok(HeadOutput {
             cls: output3("head", &out[0], [2, SCORE_CELLS, SCORE_CELLS])?,

@@ -16,7 +16,10 @@ pub fn model_dir() -> Option<PathBuf> {
     if dir.join(rotrack::backbone::network::BACKBONE_FILE).is_file() {
         Some(dir)
     } else {
-        eprintln!("SKIPPED: NanoTrack v2 models not found under {} (set ROTRACK_MODELS)", root.display());
+        eprintln!(
+            "SKIPPED: NanoTrack v2 models not found under {} (set ROTRACK_MODELS)",
+            root.display()
+        );
         None
     }
 }
@@ -35,14 +38,20 @@ pub fn area_polygon(r: &RotatedRect) -> Vec<(f64, f64)> {
 
 pub fn area(p: &[(f64, f64)]) -> f64 {
     let n = p.len();
-    (0..n).map(|i| p[i].0 * p[(i + 1) % n].1 - p[(i + 1) % n].0 * p[i].1).sum::<f64>().abs() / 2.0
+    (0..n)
+        .map(|i| p[i].0 * p[(i + 1) % n].1 - p[(i + 1) % n].0 * p[i].1)
+        .sum::<f64>()
+        .abs()
+        / 2.0
 }
 
 /// Convex polygon intersection (Sutherland–Hodgman; both polygons counter- or clockwise alike).
 pub fn clip(subject: &[(f64, f64)], clipper: &[(f64, f64)]) -> Vec<(f64, f64)> {
     let orient = {
         let n = clipper.len();
-        (0..n).map(|i| clipper[i].0 * clipper[(i + 1) % n].1 - clipper[(i + 1) % n].0 * clipper[i].1).sum::<f64>()
+        (0..n)
+            .map(|i| clipper[i].0 * clipper[(i + 1) % n].1 - clipper[(i + 1) % n].0 * clipper[i].1)
+            .sum::<f64>()
     };
     let mut out = subject.to_vec();
     for i in 0..clipper.len() {
