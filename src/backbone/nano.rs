@@ -106,7 +106,8 @@ pub struct NanoParams {
     pub penalty_k: f64,
     /// Size learning rate (LR 0.385), multiplied by penalty·score at the winner.
     pub lr: f64,
-    /// Channel order fed to the networks (measured: see the module report).
+    /// Channel order fed to the networks. BGR (the original tracker's) measured better than RGB:
+    /// mean IoU 0.600 vs 0.589, 76 vs 95 zero-overlap frames (`nano`, 5 dev sequences, 820 frames).
     pub channels: ChannelOrder,
     /// D: displacement consistency weights; `None` disables D.
     pub displacement: Option<DisplacementParams>,
@@ -132,7 +133,10 @@ impl Default for NanoParams {
     }
 }
 
-/// Names accepted by [`preset`].
+/// Names accepted by [`preset`]. Measured (tests/backbone_devset.rs, bag, traffic, Bird2, book,
+/// MotorRolling, 820 frames, one pass): `nano` mean IoU 0.600 with 76 zero-overlap frames,
+/// `nano-r` 0.517 / 97, `nano-dsr` 0.582 / 14 (far fewer losses; rotated boxes lose overlap
+/// against the axis-aligned ground truth of OTB-style sequences).
 pub const PRESETS: &[&str] = &["nano", "nano-d", "nano-ds", "nano-r", "nano-dr", "nano-dsr"];
 
 /// The named parameter sets: `nano` (plain NanoTrack v2) and its D, S, R combinations.
