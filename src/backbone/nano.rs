@@ -135,7 +135,7 @@ impl Default for NanoParams {
 
 /// Names accepted by [`preset`]. Measured (tests/backbone_devset.rs, bag, traffic, Bird2, book,
 /// MotorRolling, 820 frames, one pass): `nano` mean IoU 0.600 with 76 zero-overlap frames,
-/// `nano-r` 0.517 / 97, `nano-dsr` 0.582 / 14 (far fewer losses; rotated boxes lose overlap
+/// `nano-d` 0.600 / 70, `nano-ds` 0.599 / 83, `nano-r` 0.517 / 97, `nano-dsr` 0.582 / 14 (far fewer losses; rotated boxes lose overlap
 /// against the axis-aligned ground truth of OTB-style sequences).
 pub const PRESETS: &[&str] = &["nano", "nano-d", "nano-ds", "nano-r", "nano-dr", "nano-dsr"];
 
