@@ -10,8 +10,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use backbone_common::iou;
-use rotrack::backbone::crop::ChannelOrder;
-use rotrack::backbone::nano::{NanoParams, NanoTracker, preset};
+use rotrack::tracking::nano::ChannelOrder;
+use rotrack::backbone::nano::NanoTracker;
+use rotrack::tracking::nano::{NanoParams, preset};
 use rotrack::geometry::{Point, Rect, RotatedRect};
 use rotrack::tracking::Tracker;
 

@@ -71,7 +71,7 @@ struct Score {
 
 fn run(preset: &str, seq: &[(Planar, RotatedRect)]) -> Score {
     let params = Params::preset(preset).unwrap();
-    let mut tracker = build_with(&params, Box::new(GreyHog { cell: 4 }));
+    let mut tracker = build_with(&params, Box::new(GreyHog { cell: 4 })).expect("hand-crafted bases always build");
     tracker.initialize(&seq[0].0, seq[0].1).unwrap();
     let (mut ious, mut angs) = (0.0, 0.0);
     let mut size_ratio = vec![1.0];

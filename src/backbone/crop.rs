@@ -2,15 +2,8 @@
 //! per-channel fill outside the frame, and the channel order the networks expect.
 
 use ndarray::{Array3, ArrayView3};
-use serde::{Deserialize, Serialize};
+use crate::tracking::nano::ChannelOrder;
 
-/// Channel order of the network input (frames are RGB, see [`crate::imaging`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ChannelOrder {
-    Rgb,
-    Bgr,
-}
 
 impl ChannelOrder {
     /// Source frame channel for each of the 3 network channels, given the frame's channel count.

@@ -17,6 +17,9 @@ pub struct ServeArgs {
     /// Tracker preset.
     #[arg(long, default_value = "default")]
     pub preset: String,
+    /// Folder of the NanoTrack v2 ONNX files for the `nano*` presets (same as `--set nano.model_dir=DIR`).
+    #[arg(long, value_name = "DIR")]
+    pub model: Option<PathBuf>,
     /// Override a tracker parameter (dotted key), repeatable.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
@@ -58,6 +61,9 @@ pub enum OutputArg {
 pub fn run(args: ServeArgs) -> anyhow::Result<i32> {
     init_logging(&args)?;
     let mut params = Params::preset(&args.preset)?;
+    if let Some(dir) = &args.model {
+        params.nano.model_dir = Some(dir.clone());
+    }
     for kv in &args.set {
         let (k, v) = kv.split_once('=').with_context(|| format!("--set '{kv}': expected KEY=VALUE"))?;
         params.set(k.trim(), v.trim())?;

@@ -3,6 +3,7 @@
 
 pub mod cf;
 pub mod consistency;
+pub mod nano;
 pub mod params;
 pub mod sampling;
 pub mod siamese;
@@ -46,15 +47,33 @@ pub trait Tracker: Send {
 }
 
 /// Builds the tracker that `params` describe with the given feature extractor.
-pub fn build_with(params: &Params, extractor: Box<dyn FeatureExtractor>) -> Box<dyn Tracker> {
+pub fn build_with(params: &Params, extractor: Box<dyn FeatureExtractor>) -> Result<Box<dyn Tracker>, TrackError> {
     match params.base {
-        params::Base::Cfnet => Box::new(cf::CfTracker::new(params, extractor)),
-        params::Base::Siamfc => Box::new(siamese::SiamTracker::new(params, extractor)),
+        params::Base::Cfnet => Ok(Box::new(cf::CfTracker::new(params, extractor))),
+        params::Base::Siamfc => Ok(Box::new(siamese::SiamTracker::new(params, extractor))),
+        params::Base::Nano => build_nano(params),
     }
+}
+
+/// The learned NanoTrack v2 tracker (`base = nano`), when built with the `backbone` feature.
+#[cfg(feature = "backbone")]
+fn build_nano(params: &Params) -> Result<Box<dyn Tracker>, TrackError> {
+    crate::backbone::nano::build(&params.nano)
+}
+
+/// Without the `backbone` feature the learned presets exist but cannot run.
+#[cfg(not(feature = "backbone"))]
+fn build_nano(_params: &Params) -> Result<Box<dyn Tracker>, TrackError> {
+    Err(TrackError::Unavailable(
+        "the nano presets need the learned backbone: rebuild with `--features backbone`".into(),
+    ))
 }
 
 /// Builds the tracker that `params` describe, with the hand-crafted features they name.
 pub fn build(params: &Params) -> Result<Box<dyn Tracker>, TrackError> {
+    if params.base == params::Base::Nano {
+        return build_nano(params);
+    }
     let f = &params.features;
     let cfg = crate::features::FeatureConfig {
         fhog: f.fhog,
@@ -63,5 +82,5 @@ pub fn build(params: &Params) -> Result<Box<dyn Tracker>, TrackError> {
         cell: f.cell,
     };
     let extractor = crate::features::HandCrafted::new(&cfg).map_err(|e| TrackError::Unavailable(e.to_string()))?;
-    Ok(build_with(params, Box::new(extractor)))
+    build_with(params, Box::new(extractor))
 }

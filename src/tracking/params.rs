@@ -24,6 +24,8 @@ pub enum Base {
     /// Correlation filter with rolling-average update.
     #[default]
     Cfnet,
+    /// The learned NanoTrack v2 Siamese networks (`nano` section; needs the `backbone` feature).
+    Nano,
 }
 
 /// Which feature channels φ uses (mirrors `features::FeatureConfig`).
@@ -256,6 +258,9 @@ pub struct Params {
     /// Lost state.
     #[serde(default)]
     pub lost: LostParams,
+    /// The learned tracker (`base = nano`); the sections above do not apply to it.
+    #[serde(default)]
+    pub nano: super::nano::NanoParams,
 }
 
 /// Names of the built-in presets.
@@ -269,6 +274,12 @@ pub const PRESETS: &[&str] = &[
     "cfnet-d",
     "cfnet-ds",
     "cfnet-dsr",
+    "nano",
+    "nano-d",
+    "nano-ds",
+    "nano-r",
+    "nano-dr",
+    "nano-dsr",
 ];
 
 /// A paper variant: base plus which of D, S, R are on.
@@ -293,6 +304,7 @@ fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
         Base::Cfnet => {
             p.rotation.step_deg = 8.0;
         }
+        Base::Nano => {}
     }
     p
 }
@@ -312,10 +324,11 @@ impl Params {
             "cfnet-d" => Ok(variant(Base::Cfnet, true, false, false)),
             "cfnet-ds" => Ok(variant(Base::Cfnet, true, true, false)),
             "cfnet-dsr" => Ok(variant(Base::Cfnet, true, true, true)),
-            _ => Err(ParamError::UnknownPreset {
-                name: name.to_string(),
-                valid: PRESETS.iter().map(|s| s.to_string()).collect(),
-            }),
+            learned if learned.starts_with("nano") => match super::nano::preset(learned) {
+                Some(nano) => Ok(Self { base: Base::Nano, nano, ..Self::default() }),
+                None => Err(unknown_preset(name)),
+            },
+            _ => Err(unknown_preset(name)),
         }
     }
 
@@ -354,6 +367,13 @@ impl Params {
             reason: e.to_string(),
         })?;
         Ok(())
+    }
+}
+
+fn unknown_preset(name: &str) -> ParamError {
+    ParamError::UnknownPreset {
+        name: name.to_string(),
+        valid: PRESETS.iter().map(|s| s.to_string()).collect(),
     }
 }
 

@@ -1,0 +1,167 @@
+//! Parameters and presets of the learned NanoTrack v2 tracker (`src/backbone`): plain data, so
+//! the presets and their `nano.*` keys exist in every build; running them needs the `backbone` feature.
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use super::consistency::DisplacementParams;
+
+/// Channel order of the network input (frames are RGB, see [`crate::imaging`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ChannelOrder {
+    Rgb,
+    Bgr,
+}
+
+/// S: search at several scales and fuse their score maps with Gaussian weights (§III-D).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScaleParams {
+    /// Number of search scales (1 disables S; odd counts are centred on the current size).
+    pub count: usize,
+    /// Ratio between neighbouring search scales (authors' code: 1.0375).
+    pub step: f64,
+    /// Peak multiplier for every scale other than the middle one (authors' code: 0.9745).
+    pub penalty: f64,
+    /// Gaussian σ of the fusion, in scale-index units (authors' code: 0.4).
+    pub sigma: f64,
+}
+
+impl Default for ScaleParams {
+    fn default() -> Self {
+        Self {
+            count: 1,
+            step: 1.0375,
+            penalty: 0.9745,
+            sigma: 0.4,
+        }
+    }
+}
+
+/// R: a bank of rotated templates computed at initialisation (§III-E, SiamFC variant).
+///
+/// The search crop is rotated by the current angle estimate, so one backbone run serves every
+/// angle; the bank holds template features at the *relative* angles `k·step_deg`,
+/// `k = −half_bank..=half_bank`, and each frame the head runs on the `per_frame` of them nearest 0.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RotationParams {
+    /// Whether R is on.
+    pub enabled: bool,
+    /// Angle between neighbouring templates of the bank, degrees (authors' code: 10).
+    pub step_deg: f64,
+    /// Templates on each side of the unrotated one.
+    pub half_bank: usize,
+    /// Bank angles evaluated per frame (paper: 5).
+    pub per_frame: usize,
+    /// Candidates: Gaussian-averaged maps centred on this many best angle maps (paper: 3).
+    pub candidates: usize,
+    /// Gaussian σ of the angle fusion, in bank-index units (authors' code: 1.27).
+    pub sigma: f64,
+    /// Weight of the winning angle in the damped angle update (authors' code: 0.3).
+    pub angle_lr: f64,
+}
+
+impl Default for RotationParams {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            step_deg: 10.0,
+            half_bank: 2,
+            per_frame: 5,
+            candidates: 3,
+            sigma: 1.27,
+            angle_lr: 0.3,
+        }
+    }
+}
+
+/// Parameters of [`NanoTracker`]. Defaults are NanoTrack v2's `configv2.yaml` (exemplar 127,
+/// instance 255, stride 16 and the 16×16 score map are fixed by the networks: see
+/// [`super::network`]) with D, S and R off.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NanoParams {
+    /// Directory with the two ONNX files (or a models root with a `nanotrackv2/` sub-directory).
+    /// Unset: the `ROTRACK_MODELS` environment variable. No working-directory default: the VOT
+    /// toolkit starts trackers from a temporary directory.
+    pub model_dir: Option<PathBuf>,
+    /// Context added around the target: `w_z = w + context·(w + h)` (CONTEXT_AMOUNT 0.5).
+    pub context: f64,
+    /// Weight of the cosine window in the final score (WINDOW_INFLUENCE 0.490).
+    pub window_influence: f64,
+    /// Scale/aspect change penalty coefficient k (PENALTY_K 0.150).
+    pub penalty_k: f64,
+    /// Size learning rate (LR 0.385), multiplied by penalty·score at the winner.
+    pub lr: f64,
+    /// Channel order fed to the networks. BGR (the original tracker's) measured better than RGB:
+    /// mean IoU 0.600 vs 0.589, 76 vs 95 zero-overlap frames (`nano`, 5 dev sequences, 820 frames).
+    pub channels: ChannelOrder,
+    /// D: displacement consistency weights; `None` disables D.
+    pub displacement: Option<DisplacementParams>,
+    /// S: multi-scale search with Gaussian map fusion.
+    pub scales: ScaleParams,
+    /// R: rotated template bank, rotated output.
+    pub rotation: RotationParams,
+}
+
+impl Default for NanoParams {
+    fn default() -> Self {
+        Self {
+            model_dir: None,
+            context: 0.5,
+            window_influence: 0.490,
+            penalty_k: 0.150,
+            lr: 0.385,
+            channels: ChannelOrder::Bgr,
+            displacement: None,
+            scales: ScaleParams::default(),
+            rotation: RotationParams::default(),
+        }
+    }
+}
+
+/// The named parameter sets: `nano` (plain NanoTrack v2) and its D, S, R combinations
+/// (`nano-d`, `nano-ds`, `nano-r`, `nano-dr`, `nano-dsr`). Measured (tests/backbone_devset.rs, bag, traffic, Bird2, book,
+/// MotorRolling, 820 frames, one pass): `nano` mean IoU 0.600 with 76 zero-overlap frames,
+/// `nano-d` 0.600 / 70, `nano-ds` 0.599 / 83, `nano-r` 0.517 / 97, `nano-dsr` 0.582 / 14 (far fewer losses; rotated boxes lose overlap
+/// against the axis-aligned ground truth of OTB-style sequences).
+pub fn preset(name: &str) -> Option<NanoParams> {
+    let plain = NanoParams::default();
+    let d = Some(DisplacementParams::default());
+    let s = ScaleParams {
+        count: 3,
+        ..ScaleParams::default()
+    };
+    let r = RotationParams {
+        enabled: true,
+        ..RotationParams::default()
+    };
+    Some(match name {
+        "nano" => plain,
+        "nano-d" => NanoParams {
+            displacement: d,
+            ..plain
+        },
+        "nano-ds" => NanoParams {
+            displacement: d,
+            scales: s,
+            ..plain
+        },
+        "nano-r" => NanoParams { rotation: r, ..plain },
+        "nano-dr" => NanoParams {
+            displacement: d,
+            rotation: r,
+            ..plain
+        },
+        "nano-dsr" => NanoParams {
+            displacement: d,
+            scales: s,
+            rotation: r,
+            ..plain
+        },
+        _ => return None,
+    })
+}
