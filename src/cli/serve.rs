@@ -29,8 +29,10 @@ pub struct ServeArgs {
     /// Do not announce or accept several objects (v4).
     #[arg(long)]
     pub single_object: bool,
-    /// Region kind of the replies: `auto` answers in the kind each object was given.
-    #[arg(long, value_enum, default_value = "auto")]
+    /// Region kind of the replies: the rotated box as a 4-point polygon (default, so VOT's
+    /// rotated-box evaluation sees the angle), its axis-aligned rectangle, or `auto` (the kind each
+    /// object was given).
+    #[arg(long, value_enum, default_value = "polygon")]
     pub output: OutputArg,
     /// `trax.name` announced in the hello.
     #[arg(long, default_value = "rotrack")]
