@@ -5,16 +5,15 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use ndarray::{Array2, Array3, ArrayView2};
-use serde::{Deserialize, Serialize};
 
 use super::crop::{CropSpec, channel_mean, crop_into};
 use super::network::{EXEMPLAR, HeadOutput, INSTANCE, Networks, SCORE_CELLS, TEMPLATE_CELLS};
 use crate::geometry::{Point, RotatedRect};
 use crate::imaging::Planar;
 use crate::tracking::consistency::{
-    Displacement, DisplacementParams, fuse_maps, gaussian_weights, nearest_angles, pick_candidate,
+    Displacement, fuse_maps, gaussian_weights, nearest_angles, pick_candidate,
 };
-use crate::tracking::nano::{ChannelOrder, NanoParams};
+use crate::tracking::nano::NanoParams;
 use crate::tracking::{Estimate, TrackError, Tracker};
 
 /// Pixels of the search crop per score-map cell (the backbone's total stride).
