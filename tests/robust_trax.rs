@@ -222,8 +222,8 @@ fn quit_mid_sequence_stops_at_once() {
     assert_eq!(lines.len(), 2, "two states, then nothing after quit: {lines:?}");
 }
 
-#[test]
-fn client_closing_the_socket_mid_sequence_exits_zero() {
+/// Socket mode: initialise, get one state, write `tail` and close the connection; returns the status.
+fn socket_session_closed_after(tail: &[u8]) -> i32 {
     let dir = tempfile::tempdir().expect("tempdir");
     let img = write(dir.path(), "f.png", &png_bytes());
     let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
@@ -245,14 +245,25 @@ fn client_closing_the_socket_mid_sequence_exits_zero() {
     line.clear();
     reader.read_line(&mut line).expect("state");
     assert!(line.starts_with("@@TRAX:state "), "{line}");
-    // Half a message, then the client goes away.
-    w.write_all(b"@@TRAX:frame \"file://").expect("write");
+    w.write_all(tail).expect("write");
     w.shutdown(std::net::Shutdown::Both).expect("shutdown");
     drop(w);
     drop(reader);
     let code = wait(&mut child);
-    assert_eq!(code, 0);
     let mut out = String::new();
     child.stdout.take().expect("stdout").read_to_string(&mut out).expect("read");
     assert_eq!(out, "", "stdout stays quiet in socket mode");
+    code
+}
+
+#[test]
+fn client_closing_the_socket_between_messages_exits_zero() {
+    assert_eq!(socket_session_closed_after(b""), 0);
+}
+
+#[test]
+fn client_closing_the_socket_inside_a_message_processes_the_partial_line() {
+    // As on a pipe, the unterminated last line is a line: here `frame "file://` with an empty
+    // image reference, which is bad input (exit 2; the quit cannot be delivered).
+    assert_eq!(socket_session_closed_after(b"@@TRAX:frame \"file://"), 2);
 }
