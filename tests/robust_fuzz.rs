@@ -34,10 +34,51 @@ impl Rng {
 }
 
 const DICT: &[&str] = &[
-    "@@TRAX:", "initialize", "frame", "state", "quit", "hello", "\"", "\\", "\\\"", "\\n", "=", ",", ";", " ", "\r",
-    "\n", "mask:", "rect:", "poly:", "polygon:", "special:", "image:", "data:", "file://", "http://", "gray16", "gray8",
-    "rgb", "image/png", "base64,", "nan", "inf", "-inf", "1e308", "-1e308", "1e-320", "-0", "0", "4294967296",
-    "18446744073709551616", "-1", "99999999999", "trax.version=4", "rotrack.base=cfnet", "confidence=",
+    "@@TRAX:",
+    "initialize",
+    "frame",
+    "state",
+    "quit",
+    "hello",
+    "\"",
+    "\\",
+    "\\\"",
+    "\\n",
+    "=",
+    ",",
+    ";",
+    " ",
+    "\r",
+    "\n",
+    "mask:",
+    "rect:",
+    "poly:",
+    "polygon:",
+    "special:",
+    "image:",
+    "data:",
+    "file://",
+    "http://",
+    "gray16",
+    "gray8",
+    "rgb",
+    "image/png",
+    "base64,",
+    "nan",
+    "inf",
+    "-inf",
+    "1e308",
+    "-1e308",
+    "1e-320",
+    "-0",
+    "0",
+    "4294967296",
+    "18446744073709551616",
+    "-1",
+    "99999999999",
+    "trax.version=4",
+    "rotrack.base=cfnet",
+    "confidence=",
 ];
 
 fn tiny_png(w: u32, h: u32) -> Vec<u8> {
@@ -64,7 +105,11 @@ fn crc32(data: &[u8]) -> u32 {
     for &x in data {
         c ^= x as u32;
         for _ in 0..8 {
-            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
         }
     }
     !c
@@ -81,8 +126,13 @@ fn seeds() -> Vec<Vec<u8>> {
     for entry in std::fs::read_dir(&dir).expect("recordings dir").flatten() {
         let text = std::fs::read_to_string(entry.path()).unwrap_or_default();
         for line in text.lines() {
-            let line = line.replace("<FRAMES>", "/nonexistent").replace("<BUFFER>", &b64(&tiny_png(3, 2)));
-            let line = line.replace("<MEMORY>", &format!("image:2;1;rgb;{}", b64(&[1, 2, 3, 4, 5, 6])));
+            let line = line
+                .replace("<FRAMES>", "/nonexistent")
+                .replace("<BUFFER>", &b64(&tiny_png(3, 2)));
+            let line = line.replace(
+                "<MEMORY>",
+                &format!("image:2;1;rgb;{}", b64(&[1, 2, 3, 4, 5, 6])),
+            );
             if let Some(l) = line.strip_prefix(">> ") {
                 out.push(format!("{l}\r").into_bytes());
             } else if let Some(l) = line.strip_prefix("> ") {
@@ -90,13 +140,29 @@ fn seeds() -> Vec<Vec<u8>> {
             }
         }
     }
-    assert!(out.len() > 20, "expected the recordings' client lines, found {}", out.len());
+    assert!(
+        out.len() > 20,
+        "expected the recordings' client lines, found {}",
+        out.len()
+    );
     for extra in [
         format!("@@TRAX:frame \"data:image/png;{}\"", b64(&tiny_png(4, 3))),
-        format!("@@TRAX:frame \"data:image/png;{}\"", b64(&png_claiming(60_000, 60_000))),
-        format!("@@TRAX:frame \"data:image/png;{}\"", b64(&png_claiming(9_000, 9_000))),
-        format!("@@TRAX:frame \"data:image/png;{}\"", b64(&tiny_png(4, 3)[..40])),
-        format!("@@TRAX:frame \"image:2;2;gray16;{}\"", b64(&[0, 1, 2, 3, 4, 5, 6, 7])),
+        format!(
+            "@@TRAX:frame \"data:image/png;{}\"",
+            b64(&png_claiming(60_000, 60_000))
+        ),
+        format!(
+            "@@TRAX:frame \"data:image/png;{}\"",
+            b64(&png_claiming(9_000, 9_000))
+        ),
+        format!(
+            "@@TRAX:frame \"data:image/png;{}\"",
+            b64(&tiny_png(4, 3)[..40])
+        ),
+        format!(
+            "@@TRAX:frame \"image:2;2;gray16;{}\"",
+            b64(&[0, 1, 2, 3, 4, 5, 6, 7])
+        ),
         "@@TRAX:initialize \"mask:0,0,4294967295,4294967295,1\"".into(),
         "@@TRAX:initialize \"mask:-5,-5,3,3,0,9\"".into(),
         "@@TRAX:initialize \"1e308,1e308,1e308,1e308\"".into(),
@@ -154,7 +220,10 @@ fn mutate(rng: &mut Rng, seeds: &[Vec<u8>], base: &[u8]) -> Vec<u8> {
             }
             _ => {
                 let i = rng.below(v.len() + 1);
-                v.insert(i, [b'"', b'\\', b' ', b'=', b',', b';', b'\r', 0, 0xff][rng.below(9)]);
+                v.insert(
+                    i,
+                    [b'"', b'\\', b' ', b'=', b',', b';', b'\r', 0, 0xff][rng.below(9)],
+                );
             }
         }
     }
@@ -169,19 +238,35 @@ fn exercise(rt: &tokio::runtime::Runtime, input: &[u8]) {
         let mut r = LineReader::new(tokio::io::BufReader::with_capacity(7, input), 256);
         let mut lines = Vec::new();
         while let Ok(Some(l)) = r.next_line().await {
-            assert!(l.len() <= 256, "line reader returned {} bytes over its cap", l.len());
+            assert!(
+                l.len() <= 256,
+                "line reader returned {} bytes over its cap",
+                l.len()
+            );
             lines.push(l);
         }
         lines
     });
-    for line in lines.iter().map(|l| l.as_slice()).chain(std::iter::once(input)) {
-        let Parsed::Message(m) = parse_line(line) else { continue };
+    for line in lines
+        .iter()
+        .map(|l| l.as_slice())
+        .chain(std::iter::once(input))
+    {
+        let Parsed::Message(m) = parse_line(line) else {
+            continue;
+        };
         let reparsed = parse_line(m.to_line().trim_end_matches('\n').as_bytes());
-        assert!(matches!(reparsed, Parsed::Message(_)), "a written message must read back");
+        assert!(
+            matches!(reparsed, Parsed::Message(_)),
+            "a written message must read back"
+        );
         for text in m.args.iter().chain(m.props.iter().map(|(_, v)| v)) {
             if let Ok(r) = Region::parse(text) {
                 if let Ok(rr) = r.to_rotated() {
-                    assert!(rr.is_valid(), "region '{text}' gave an invalid rotated rect {rr:?}");
+                    assert!(
+                        rr.is_valid(),
+                        "region '{text}' gave an invalid rotated rect {rr:?}"
+                    );
                 }
                 let _ = r.to_wire();
             }
@@ -189,7 +274,10 @@ fn exercise(rt: &tokio::runtime::Runtime, input: &[u8]) {
                 Ok(ImageRef::Path(_)) | Err(_) => {}
                 Ok(other) => {
                     if let Ok(f) = other.load() {
-                        assert!(f.iter().all(|v| v.is_finite()), "non-finite pixels from '{text}'");
+                        assert!(
+                            f.iter().all(|v| v.is_finite()),
+                            "non-finite pixels from '{text}'"
+                        );
                     }
                 }
             }
@@ -199,7 +287,9 @@ fn exercise(rt: &tokio::runtime::Runtime, input: &[u8]) {
 
 /// Runs the loop; returns (executions, crashing inputs, slowest execution).
 fn fuzz(budget: Duration, max_execs: u64, seed: u64) -> (u64, Vec<Vec<u8>>, Duration) {
-    let rt = tokio::runtime::Builder::new_current_thread().build().expect("runtime");
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .build()
+        .expect("runtime");
     let seeds = seeds();
     let mut corpus = seeds.clone();
     let mut rng = Rng(seed | 1);
@@ -264,8 +354,14 @@ fn fuzz_smoke() {
 #[test]
 #[ignore = "long fuzzing run: ROBUST_FUZZ_SECS=600 cargo test --test robust_fuzz -- --ignored --nocapture"]
 fn fuzz_long() {
-    let secs: u64 = std::env::var("ROBUST_FUZZ_SECS").ok().and_then(|s| s.parse().ok()).unwrap_or(600);
-    let seed: u64 = std::env::var("ROBUST_FUZZ_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0x5eed);
+    let secs: u64 = std::env::var("ROBUST_FUZZ_SECS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(600);
+    let seed: u64 = std::env::var("ROBUST_FUZZ_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0x5eed);
     let t = Instant::now();
     let (execs, crashes, slowest) = fuzz(Duration::from_secs(secs), u64::MAX, seed);
     report(execs, &crashes, slowest, t.elapsed().as_secs_f64());

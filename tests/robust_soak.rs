@@ -18,21 +18,37 @@ use rotrack::synth::{FrameFormat, SynthConfig, generate};
 fn status_kib(pid: u32, key: &str) -> u64 {
     let s = std::fs::read_to_string(format!("/proc/{pid}/status")).expect("read /proc status");
     s.lines()
-        .find_map(|l| l.strip_prefix(key).map(|v| v.trim().trim_end_matches("kB").trim().parse().unwrap_or(0)))
+        .find_map(|l| {
+            l.strip_prefix(key)
+                .map(|v| v.trim().trim_end_matches("kB").trim().parse().unwrap_or(0))
+        })
         .unwrap_or(0)
 }
 
 #[test]
 #[ignore = "soak: nice -n 10 cargo test --release --test robust_soak -- --ignored --nocapture"]
 fn ten_thousand_frames_through_one_server() {
-    let total: usize = std::env::var("ROBUST_SOAK_FRAMES").ok().and_then(|s| s.parse().ok()).unwrap_or(10_000);
+    let total: usize = std::env::var("ROBUST_SOAK_FRAMES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10_000);
     let preset = std::env::var("ROBUST_SOAK_PRESET").unwrap_or_else(|_| "default".into());
     let dir = tempfile::tempdir().expect("tempdir");
-    let cfg = SynthConfig { frames: 100, format: FrameFormat::Png, ..SynthConfig::rotating() };
+    let cfg = SynthConfig {
+        frames: 100,
+        format: FrameFormat::Png,
+        ..SynthConfig::rotating()
+    };
     let seq = generate(&cfg);
     seq.write_vot(dir.path()).expect("write synth frames");
-    let paths: Vec<String> =
-        (1..=100).map(|t| dir.path().join(format!("color/{t:08}.png")).display().to_string()).collect();
+    let paths: Vec<String> = (1..=100)
+        .map(|t| {
+            dir.path()
+                .join(format!("color/{t:08}.png"))
+                .display()
+                .to_string()
+        })
+        .collect();
     let order: Vec<usize> = (0..100).chain((1..99).rev()).collect();
     let r = seq.truth(0).bounding_rect();
 
@@ -51,7 +67,12 @@ fn ten_thousand_frames_through_one_server() {
     let mut line = String::new();
     out.read_line(&mut line).expect("hello");
     assert!(line.starts_with("@@TRAX:hello"), "{line}");
-    writeln!(stdin, "@@TRAX:initialize \"{:.4},{:.4},{:.4},{:.4}\" ", r.x, r.y, r.w, r.h).expect("write");
+    writeln!(
+        stdin,
+        "@@TRAX:initialize \"{:.4},{:.4},{:.4},{:.4}\" ",
+        r.x, r.y, r.w, r.h
+    )
+    .expect("write");
 
     let window = 500.min(total / 2).max(1);
     let (mut first_ms, mut last_ms) = (0.0, 0.0);

@@ -12,7 +12,9 @@ use std::time::{Duration, Instant};
 
 fn serve() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_rotrack"));
-    c.arg("serve").env_remove("TRAX_SOCKET").env_remove("RUST_LOG");
+    c.arg("serve")
+        .env_remove("TRAX_SOCKET")
+        .env_remove("RUST_LOG");
     c
 }
 
@@ -32,26 +34,42 @@ fn wait(child: &mut Child) -> i32 {
 
 /// Writes `input` to a fresh server, closes stdin, returns (stdout lines after the hello, status).
 fn session(input: &[u8]) -> (Vec<String>, i32) {
-    let mut child =
-        serve().stdin(Stdio::piped()).stdout(Stdio::piped()).stderr(Stdio::null()).spawn().expect("spawn rotrack");
+    let mut child = serve()
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn rotrack");
     let mut stdin = child.stdin.take().expect("stdin");
     // The server may exit (and close the pipe) before reading everything: ignore EPIPE.
     let _ = stdin.write_all(input);
     drop(stdin);
     let mut out = String::new();
-    child.stdout.take().expect("stdout").read_to_string(&mut out).expect("read stdout");
+    child
+        .stdout
+        .take()
+        .expect("stdout")
+        .read_to_string(&mut out)
+        .expect("read stdout");
     let code = wait(&mut child);
     let mut lines: Vec<String> = out.lines().map(str::to_string).collect();
-    assert!(lines.first().is_some_and(|l| l.starts_with("@@TRAX:hello")), "no hello: {out}");
+    assert!(
+        lines.first().is_some_and(|l| l.starts_with("@@TRAX:hello")),
+        "no hello: {out}"
+    );
     lines.remove(0);
     (lines, code)
 }
 
 /// A textured 64×48 RGB PNG.
 fn png_bytes() -> Vec<u8> {
-    let img = image::RgbImage::from_fn(64, 48, |x, y| image::Rgb([(x * 4) as u8, (y * 5) as u8, ((x ^ y) * 8) as u8]));
+    let img = image::RgbImage::from_fn(64, 48, |x, y| {
+        image::Rgb([(x * 4) as u8, (y * 5) as u8, ((x ^ y) * 8) as u8])
+    });
     let mut b = Vec::new();
-    image::DynamicImage::ImageRgb8(img).write_to(&mut Cursor::new(&mut b), image::ImageFormat::Png).expect("png");
+    image::DynamicImage::ImageRgb8(img)
+        .write_to(&mut Cursor::new(&mut b), image::ImageFormat::Png)
+        .expect("png");
     b
 }
 
@@ -62,26 +80,44 @@ fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
 }
 
 fn init_frame(region: &str, image: &Path) -> Vec<u8> {
-    format!("@@TRAX:initialize \"{region}\" \n@@TRAX:frame \"file://{}\" \n", image.display()).into_bytes()
+    format!(
+        "@@TRAX:initialize \"{region}\" \n@@TRAX:frame \"file://{}\" \n",
+        image.display()
+    )
+    .into_bytes()
 }
 
 fn assert_quit(lines: &[String], code: i32, expected_code: i32, reason_part: &str) {
     assert_eq!(code, expected_code, "{lines:?}");
     let last = lines.last().map(String::as_str).unwrap_or_default();
     assert!(last.starts_with("@@TRAX:quit \"trax.reason="), "{lines:?}");
-    assert!(last.contains(reason_part), "expected '{reason_part}' in {last}");
+    assert!(
+        last.contains(reason_part),
+        "expected '{reason_part}' in {last}"
+    );
 }
 
 fn state_numbers(line: &str) -> Vec<f64> {
-    let region = line.strip_prefix("@@TRAX:state \"").and_then(|r| r.split('"').next()).unwrap_or_default();
-    region.split(',').map(|v| v.parse::<f64>().unwrap_or(f64::NAN)).collect()
+    let region = line
+        .strip_prefix("@@TRAX:state \"")
+        .and_then(|r| r.split('"').next())
+        .unwrap_or_default();
+    region
+        .split(',')
+        .map(|v| v.parse::<f64>().unwrap_or(f64::NAN))
+        .collect()
 }
 
 #[test]
 fn binary_junk_lines_are_ignored() {
     let mut input = vec![0u8, 0xff, 0xfe, b'\n', 0x1b, b'[', b'2', b'J', b'\r', b'\n'];
-    input.extend_from_slice(b"@@TRAX:\xff\xfe \"x\"\n@@TRAX:frame\x00 \"junk\"\n\x00@@TRAX:quit \n");
-    input.extend((0..4096u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8).filter(|&b| b != b'@'));
+    input
+        .extend_from_slice(b"@@TRAX:\xff\xfe \"x\"\n@@TRAX:frame\x00 \"junk\"\n\x00@@TRAX:quit \n");
+    input.extend(
+        (0..4096u32)
+            .map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8)
+            .filter(|&b| b != b'@'),
+    );
     input.push(b'\n');
     let (lines, code) = session(&input);
     assert_eq!(code, 0, "{lines:?}");
@@ -117,7 +153,9 @@ fn region_outside_the_image_gives_finite_states() {
     let dir = tempfile::tempdir().expect("tempdir");
     let img = write(dir.path(), "f.png", &png_bytes());
     let mut input = init_frame("1000,-500,20,20", &img);
-    input.extend_from_slice(format!("@@TRAX:frame \"file://{}\" \n@@TRAX:quit \n", img.display()).as_bytes());
+    input.extend_from_slice(
+        format!("@@TRAX:frame \"file://{}\" \n@@TRAX:quit \n", img.display()).as_bytes(),
+    );
     let (lines, code) = session(&input);
     assert_eq!(code, 0, "{lines:?}");
     assert_eq!(lines.len(), 2, "{lines:?}");
@@ -152,7 +190,10 @@ fn wrong_extension_is_decoded_by_content_or_refused_cleanly() {
     let img = write(dir.path(), "really_png.jpg", &png_bytes());
     let (lines, code) = session(&init_frame("10,10,20,20", &img));
     match code {
-        0 => assert!(lines.len() == 1 && lines[0].starts_with("@@TRAX:state "), "{lines:?}"),
+        0 => assert!(
+            lines.len() == 1 && lines[0].starts_with("@@TRAX:state "),
+            "{lines:?}"
+        ),
         _ => assert_quit(&lines, code, 2, "bad frame"),
     }
     // Text named .png: refused.
@@ -179,7 +220,11 @@ fn png_header_claiming_huge_dimensions_is_refused_before_decoding() {
     for &x in &b[12..29] {
         c ^= x as u32;
         for _ in 0..8 {
-            c = if c & 1 != 0 { 0xEDB8_8320 ^ (c >> 1) } else { c >> 1 };
+            c = if c & 1 != 0 {
+                0xEDB8_8320 ^ (c >> 1)
+            } else {
+                c >> 1
+            };
         }
     }
     b[29..33].copy_from_slice(&(!c).to_be_bytes());
@@ -200,7 +245,10 @@ fn eof_in_the_middle_of_a_line() {
     // The final unterminated line is still a line: it is answered, then end of input exits 0.
     assert_eq!(code, 0, "{lines:?}");
     assert_eq!(lines.len(), 2, "{lines:?}");
-    assert!(lines.iter().all(|l| l.starts_with("@@TRAX:state ")), "{lines:?}");
+    assert!(
+        lines.iter().all(|l| l.starts_with("@@TRAX:state ")),
+        "{lines:?}"
+    );
     // EOF in the middle of the prefix: ignored, exit 0.
     let mut input = init_frame("10,10,20,20", &img);
     input.extend_from_slice(b"@@TR");
@@ -219,7 +267,11 @@ fn quit_mid_sequence_stops_at_once() {
     input.extend_from_slice(frame.as_bytes());
     let (lines, code) = session(&input);
     assert_eq!(code, 0, "{lines:?}");
-    assert_eq!(lines.len(), 2, "two states, then nothing after quit: {lines:?}");
+    assert_eq!(
+        lines.len(),
+        2,
+        "two states, then nothing after quit: {lines:?}"
+    );
 }
 
 /// Socket mode: initialise, get one state, write `tail` and close the connection; returns the status.
@@ -241,7 +293,8 @@ fn socket_session_closed_after(tail: &[u8]) -> i32 {
     reader.read_line(&mut line).expect("hello");
     assert!(line.starts_with("@@TRAX:hello"), "{line}");
     let mut w = sock;
-    w.write_all(&init_frame("10,10,20,20", &img)).expect("write");
+    w.write_all(&init_frame("10,10,20,20", &img))
+        .expect("write");
     line.clear();
     reader.read_line(&mut line).expect("state");
     assert!(line.starts_with("@@TRAX:state "), "{line}");
@@ -251,7 +304,12 @@ fn socket_session_closed_after(tail: &[u8]) -> i32 {
     drop(reader);
     let code = wait(&mut child);
     let mut out = String::new();
-    child.stdout.take().expect("stdout").read_to_string(&mut out).expect("read");
+    child
+        .stdout
+        .take()
+        .expect("stdout")
+        .read_to_string(&mut out)
+        .expect("read");
     assert_eq!(out, "", "stdout stays quiet in socket mode");
     code
 }
