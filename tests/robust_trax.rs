@@ -137,7 +137,7 @@ fn negative_size_region_is_refused() {
     let dir = tempfile::tempdir().expect("tempdir");
     let img = write(dir.path(), "f.png", &png_bytes());
     let (lines, code) = session(&init_frame("10,10,-5,-5", &img));
-    assert_quit(&lines, code, 2, "bad region");
+    assert_quit(&lines, code, 2, "has no area");
 }
 
 #[test]
@@ -171,7 +171,7 @@ fn zero_byte_image_is_refused() {
     let dir = tempfile::tempdir().expect("tempdir");
     let img = write(dir.path(), "empty.png", b"");
     let (lines, code) = session(&init_frame("10,10,20,20", &img));
-    assert_quit(&lines, code, 2, "bad frame");
+    assert_quit(&lines, code, 2, "cannot decode image");
 }
 
 #[test]
@@ -180,7 +180,7 @@ fn truncated_png_is_refused() {
     let full = png_bytes();
     let img = write(dir.path(), "cut.png", &full[..full.len() / 2]);
     let (lines, code) = session(&init_frame("10,10,20,20", &img));
-    assert_quit(&lines, code, 2, "bad frame");
+    assert_quit(&lines, code, 2, "cannot decode image");
 }
 
 #[test]
@@ -199,7 +199,7 @@ fn wrong_extension_is_decoded_by_content_or_refused_cleanly() {
     // Text named .png: refused.
     let txt = write(dir.path(), "text.png", b"not an image at all\n");
     let (lines, code) = session(&init_frame("10,10,20,20", &txt));
-    assert_quit(&lines, code, 2, "bad frame");
+    assert_quit(&lines, code, 2, "cannot decode image");
 }
 
 #[test]
