@@ -2,7 +2,7 @@
 //! current RSS (`/proc/<pid>/status` VmHWM / VmRSS) at frame 1,000 and 10,000 and the mean time
 //! per frame over the first and last 500 frames.
 //!
-//! Run: `nice -n 10 cargo test --release --test robust_soak -- --ignored --nocapture`
+//! Run: `nice -n 10 cargo test --test robust_soak -- --ignored --nocapture`
 //! (`ROBUST_SOAK_FRAMES=N` changes the count, `ROBUST_SOAK_PRESET=name` the preset, default
 //! `default`). The frames are 100 synthetic PNGs (`rotrack::synth`, 320×240) played forwards then
 //! backwards, so the motion stays continuous. The test fails if a reply is not a `state`, if the
@@ -26,7 +26,7 @@ fn status_kib(pid: u32, key: &str) -> u64 {
 }
 
 #[test]
-#[ignore = "soak: nice -n 10 cargo test --release --test robust_soak -- --ignored --nocapture"]
+#[ignore = "soak: nice -n 10 cargo test --test robust_soak -- --ignored --nocapture"]
 fn ten_thousand_frames_through_one_server() {
     let total: usize = std::env::var("ROBUST_SOAK_FRAMES")
         .ok()
