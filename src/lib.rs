@@ -1,9 +1,11 @@
 //! rotrack: a rotation-adaptive visual object tracker (Rout et al., WACV 2018) served over TraX.
 //!
 //! # Layout
-//! - [`trax`]: the TraX protocol — messages, regions, image references, transports, the server
-//!   state machine (generic over [`tracking::Tracker`]).
+//! - [`trax`]: the TraX protocol — messages, its region policy, image references, transports, the
+//!   server state machine (generic over [`tracking::Tracker`]).
 //! - [`geometry`]: points, rectangles, the [`geometry::RotatedRect`] estimate.
+//! - [`region`]: the one region type (rectangle, polygon, mask, VOT special code), its text parser
+//!   and `%.4f` formatter, conversions to and from [`geometry::RotatedRect`].
 //! - [`imaging`]: decoding frames to planar `f32`, rotated and scaled patch sampling.
 //! - [`features`]: the [`features::FeatureExtractor`] trait, FHOG, grey and colour channels.
 //! - [`fourier`]: FFT plans, windows, labels, correlation, ridge-regression filters, peaks.
@@ -20,6 +22,7 @@ pub mod features;
 pub mod fourier;
 pub mod geometry;
 pub mod imaging;
+pub mod region;
 pub mod synth;
 pub mod tracking;
 pub mod trax;

@@ -59,7 +59,7 @@ fn track_eval_bench_end_to_end() {
         assert_eq!(lines.len(), FRAMES);
         assert_eq!(lines[0], "1");
         for l in &lines[1..] {
-            let n = rotrack::eval::Region::parse(l).unwrap();
+            let n = rotrack::eval::region::parse_line(l).unwrap();
             assert!(n.is_shape(), "{l}");
         }
         for suffix in [

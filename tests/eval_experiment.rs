@@ -107,14 +107,14 @@ fn one_pass_initialises_once() {
 fn supervised_reinitialises_five_frames_after_a_failure() {
     let seq = sequence(jumping(14));
     let t = run(&seq, Mode::Supervised);
-    let codes: Vec<String> = t.regions.iter().map(|r| r.to_vot_string()).collect();
+    let codes: Vec<String> = t.regions.iter().map(|r| r.to_text()).collect();
     let want: Vec<String> = [
         "1", "r", "r", "r", "r", "2", "0", "0", "0", "0", "1", "s", "s", "s",
     ]
     .iter()
     .map(|c| match *c {
-        "r" => rect(0.0, 0.0).to_vot_string(),
-        "s" => rect(50.0, 50.0).to_vot_string(),
+        "r" => rect(0.0, 0.0).to_text(),
+        "s" => rect(50.0, 50.0).to_text(),
         other => other.to_string(),
     })
     .collect();

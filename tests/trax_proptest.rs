@@ -3,7 +3,7 @@
 
 use proptest::prelude::*;
 use rotrack::trax::message::{Message, MessageType, Parsed, parse_line};
-use rotrack::trax::region::Region;
+use rotrack::trax::region;
 
 fn kind() -> impl Strategy<Value = MessageType> {
     prop_oneof![
@@ -38,9 +38,9 @@ proptest! {
 
     #[test]
     fn region_parser_never_panics(text in ".{0,80}") {
-        if let Ok(r) = Region::parse(&text) {
-            let _ = r.to_rotated();
-            let _ = r.to_wire();
+        if let Ok(r) = region::parse(&text) {
+            let _ = region::target(&r);
+            let _ = r.to_text();
         }
     }
 

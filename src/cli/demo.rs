@@ -48,7 +48,7 @@ pub struct DemoArgs {
 pub fn angle_error_deg(traj: &[Region], gt: &[Region]) -> Option<f64> {
     let mut errs = Vec::new();
     for (p, g) in traj.iter().zip(gt) {
-        if let (Some(a), Some(b)) = (p.to_rotated(), g.to_rotated()) {
+        if let (Some(a), Some(b)) = (p.to_rotated().ok(), g.to_rotated().ok()) {
             let d = (a.angle - b.angle).rem_euclid(PI);
             errs.push(d.min(PI - d).to_degrees());
         }
@@ -160,7 +160,7 @@ fn polygon(r: &Region) -> Option<Vec<(f64, f64)>> {
             (b.x, b.y + b.h - 1.0),
         ]),
         Region::Polygon(p) => Some(p.iter().map(|q| (q.x, q.y)).collect()),
-        Region::Special(_) => None,
+        Region::Mask(_) | Region::Special(_) => None,
     }
 }
 

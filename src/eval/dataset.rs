@@ -185,7 +185,7 @@ pub fn read_regions(path: &Path) -> Result<Vec<Region>, DatasetError> {
         .iter()
         .enumerate()
         .map(|(i, l)| {
-            Region::parse(l).map_err(|source| DatasetError::Region {
+            super::region::parse_line(l).map_err(|source| DatasetError::Region {
                 path: path.display().to_string(),
                 line: i + 1,
                 source,

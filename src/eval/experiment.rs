@@ -145,6 +145,7 @@ pub fn run_with_loader(
         }
         let target = seq.groundtruth[frame]
             .to_rotated()
+            .ok()
             .ok_or(ExperimentError::BadInit { frame })?;
         let t0 = Instant::now();
         let image = load(frame)?;
@@ -169,7 +170,7 @@ pub fn run_with_loader(
             let est = tracker
                 .update(&image)
                 .map_err(|source| ExperimentError::Track { frame, source })?;
-            let region = Region::from_estimate(&est.region);
+            let region = super::region::from_estimate(&est.region);
             let gt = &seq.groundtruth[frame];
             let failed = cfg.mode == Mode::Supervised
                 && gt.is_shape()

@@ -118,7 +118,7 @@ pub fn write(root: &Path, seq: &str, traj: &Trajectory, info: &RunInfo) -> std::
     let text: String = traj
         .regions
         .iter()
-        .map(|r| r.to_vot_string() + "\n")
+        .map(|r| r.to_text() + "\n")
         .collect();
     write_atomic(&with_suffix(&b, ".txt"), text.as_bytes())
 }

@@ -12,7 +12,7 @@ use crate::imaging::Planar;
 use crate::tracking::{Estimate, ParamError, Params, TrackError, Tracker};
 use crate::trax::image;
 use crate::trax::message::{Message, MessageType, Parsed, parse_line};
-use crate::trax::region::{OutputKind, Region};
+use crate::trax::region::{self, OutputKind};
 use crate::trax::transport::{LineReader, LineWriter, MAX_LINE, TransportError};
 use rayon::prelude::*;
 use std::collections::BTreeSet;
@@ -394,10 +394,10 @@ impl<F: TrackerFactory> Session<F> {
         }
     }
 
-    fn pending_object(&self, region: &str, props: Vec<(String, String)>) -> Result<Pending, Fail> {
-        let r = Region::parse(region).map_err(|e| input(format!("bad region: {e}")))?;
-        let target = r.to_rotated().map_err(|e| input(format!("bad region: {e}")))?;
-        let output = self.config.output.unwrap_or_else(|| r.natural_output());
+    fn pending_object(&self, text: &str, props: Vec<(String, String)>) -> Result<Pending, Fail> {
+        let r = region::parse(text).map_err(|e| input(format!("bad region: {e}")))?;
+        let target = region::target(&r).map_err(|e| input(format!("bad region: {e}")))?;
+        let output = self.config.output.unwrap_or_else(|| region::natural_output(&r));
         Ok(Pending { target, output, props })
     }
 
@@ -417,7 +417,7 @@ impl<F: TrackerFactory> Session<F> {
             .map(|(o, e)| {
                 let conf = if e.confidence.is_finite() { e.confidence } else { 0.0 };
                 Message::new(MessageType::State)
-                    .arg(Region::from_estimate(&e.region, o.output).to_wire())
+                    .arg(region::reply(&e.region, o.output).to_text())
                     .prop("confidence", format!("{conf:.4}"))
             })
             .collect();
