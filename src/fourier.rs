@@ -183,6 +183,23 @@ pub fn add_product(a: &[Complex32], b: &[Complex32], acc: &mut [Complex32]) {
     }
 }
 
+/// Fills `ramp` (a spectrum of an `h × w` map, layout of [`Fft2::forward`]) with the phase factors
+/// that move a map's content by `(dy, dx)` (circularly, sub-cell) when multiplied into its spectrum.
+pub fn shift_ramp(h: usize, w: usize, dy: f64, dx: f64, ramp: &mut [Complex32]) {
+    let kw = w / 2 + 1;
+    let tau = std::f64::consts::TAU;
+    for k in 0..kw {
+        let px = -tau * k as f64 * dx / w as f64;
+        for u in 0..h {
+            let fu = if u <= h / 2 { u as f64 } else { u as f64 - h as f64 };
+            let ph = px - tau * fu * dy / h as f64;
+            if let Some(r) = ramp.get_mut(k * h + u) {
+                *r = Complex32::new(ph.cos() as f32, ph.sin() as f32);
+            }
+        }
+    }
+}
+
 /// A multi-channel ridge-regression correlation filter with a shared denominator (MOSSE/DSST):
 /// `H_c = conj(X_c)·Y / (Σ_c |X_c|² + λ)`, kept as a running numerator and denominator so that the
 /// rolling-average model update `model = (1−η)·model + η·new` is exact for both.
@@ -357,6 +374,28 @@ pub fn apce(map: &[f32]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn shift_ramp_moves_content_circularly() {
+        let (h, w) = (12, 10);
+        let map = noise(h * w, 7);
+        let mut fft = Fft2::new(h, w);
+        let mut spec = vec![Complex32::default(); fft.spectrum_len()];
+        let mut ramp = spec.clone();
+        fft.forward(&map, &mut spec);
+        shift_ramp(h, w, 3.0, -2.0, &mut ramp);
+        for (v, r) in spec.iter_mut().zip(&ramp) {
+            *v *= r;
+        }
+        let mut out = vec![0.0; h * w];
+        fft.inverse(&mut spec, &mut out);
+        for i in 0..h {
+            for j in 0..w {
+                let src = ((i + h - 3) % h) * w + (j + 2) % w;
+                assert!((out[i * w + j] - map[src]).abs() < 1e-4, "({i},{j})");
+            }
+        }
+    }
 
     /// Tiny deterministic generator (xorshift) for test data.
     fn noise(n: usize, seed: u64) -> Vec<f32> {

@@ -71,12 +71,16 @@ impl Stats {
 /// One pass (no re-initialisation) when `supervised` is false; VOT-style re-initialisation otherwise.
 fn run(params: &Params, seq: &Sequence, supervised: bool) -> Stats {
     let mut st = Stats::default();
-    let Ok(mut tracker) = build(params) else { return st };
+    let Ok(mut tracker) = build(params) else {
+        return st;
+    };
     let mut t = 0;
     let mut init_at = Some(0);
     let start = Instant::now();
     while t < seq.frames.len() {
-        let Ok(frame) = load(&seq.frames[t]) else { break };
+        let Ok(frame) = load(&seq.frames[t]) else {
+            break;
+        };
         if init_at.is_some_and(|i| t >= i) {
             let Some(poly) = &seq.truth[t] else {
                 t += 1;

@@ -9,7 +9,7 @@ use super::params::Params;
 use super::sampling::{Sampler, check_frame, clamp_to_frame, scale_factors};
 use super::{Estimate, TrackError, Tracker};
 use crate::features::FeatureExtractor;
-use crate::fourier::{C32, CorrelationFilter, find_peak, gaussian_label, hann2, psr};
+use crate::fourier::{C32, CorrelationFilter, find_peak, gaussian_label, hann2, psr, shift_ramp};
 use crate::geometry::{Point, RotatedRect, wrap_angle};
 use crate::imaging::Planar;
 
@@ -19,6 +19,10 @@ struct State {
     window: Vec<f32>,
     filter: CorrelationFilter,
     spectra: Vec<Vec<C32>>,
+    /// Spectra of the best search sample so far (swapped with `spectra`).
+    best_spectra: Vec<Vec<C32>>,
+    /// Phase factors moving the best sample onto the new centre.
+    ramp: Vec<C32>,
     resp: Vec<C32>,
     /// One response map per (rotation, scale), rotation-major.
     maps: Vec<Vec<f32>>,
@@ -99,6 +103,8 @@ impl Tracker for CfTracker {
         self.state = Some(State {
             window,
             filter,
+            best_spectra: spectra.clone(),
+            ramp: resp.clone(),
             spectra,
             resp,
             maps: vec![vec![0.0; gh * gw]; n_maps],
@@ -159,6 +165,7 @@ impl Tracker for CfTracker {
             // Prefer the unrotated sampling on ties.
             if best.is_none_or(|b| score > b.2 || (score == b.2 && rot == 0.0)) {
                 *best = Some((ri, si, score));
+                std::mem::swap(&mut st.spectra, &mut st.best_spectra);
             }
         };
         for &(ri, si) in &pairs {
@@ -199,14 +206,32 @@ impl Tracker for CfTracker {
             }
             (None, _) => measured,
         };
+        let previous = st.centre;
         st.centre = clamp_to_frame(centre, frame);
         if !lost {
+            // The new centre in the winning sample's grid cells.
+            let (dy, dx) = st.sampler.from_frame(
+                st.centre.x - previous.x,
+                st.centre.y - previous.y,
+                st.angle + rotation,
+                st.scale * scales[si],
+            );
             st.angle = wrap_angle(st.angle + rotation);
             let lr = p.scale.learning_rate;
             st.scale = (st.scale * ((1.0 - lr) + lr * scales[si])).clamp(p.scale.min, p.scale.max);
-            st.sampler
-                .spectra(frame, st.centre, st.angle, st.scale, Some(&st.window), &mut st.spectra);
-            st.filter.train(&st.spectra, p.filter.learning_rate);
+            if p.filter.reuse_search && dy.abs() <= (gh / 8) as f64 && dx.abs() <= (gw / 8) as f64 {
+                shift_ramp(gh, gw, -dy, -dx, &mut st.ramp);
+                for spec in st.best_spectra.iter_mut() {
+                    for (v, r) in spec.iter_mut().zip(&st.ramp) {
+                        *v *= r;
+                    }
+                }
+                st.filter.train(&st.best_spectra, p.filter.learning_rate);
+            } else {
+                st.sampler
+                    .spectra(frame, st.centre, st.angle, st.scale, Some(&st.window), &mut st.spectra);
+                st.filter.train(&st.spectra, p.filter.learning_rate);
+            }
         }
         let region = RotatedRect::new(
             st.centre.x,

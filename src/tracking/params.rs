@@ -83,6 +83,12 @@ pub struct FilterParams {
     pub sigma: f64,
     /// Rolling-average learning rate η: `model = (1−η)·model + η·new`.
     pub learning_rate: f64,
+    /// Train on the winning search sample's spectra, shifted in the Fourier domain onto the new
+    /// centre, instead of sampling and extracting the window again (re-samples when the shift is
+    /// more than an eighth of the grid). Off by default: on 9 real sequences it saved little time and
+    /// lost one-pass AUC (0.406 vs 0.468), the shifted sample keeps the cosine window of the old centre.
+    #[serde(default)]
+    pub reuse_search: bool,
 }
 
 impl Default for FilterParams {
@@ -91,6 +97,7 @@ impl Default for FilterParams {
             lambda: 1e-3,
             sigma: 0.1,
             learning_rate: 0.015,
+            reuse_search: false,
         }
     }
 }

@@ -151,6 +151,17 @@ impl Sampler {
     }
 }
 
+impl Sampler {
+    /// Grid shift `(dy, dx)` cells of a frame displacement `(ox, oy)` in a window at `angle` and
+    /// `scale` (inverse of [`to_frame`](Sampler::to_frame)).
+    pub fn from_frame(&self, ox: f64, oy: f64, angle: f64, scale: f64) -> (f64, f64) {
+        let k = (self.cell_pixels() * scale).max(1e-12);
+        let (s, c) = angle.sin_cos();
+        let (u, v) = (c * ox + s * oy, -s * ox + c * oy);
+        (v / k, u / k)
+    }
+}
+
 /// Keeps a centre inside the frame.
 pub fn clamp_to_frame(p: Point, frame: &Planar) -> Point {
     let (_, h, w) = frame.dim();
