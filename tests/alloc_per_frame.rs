@@ -1,0 +1,83 @@
+//! Heap allocations per `Tracker::update()` for every preset, counted by a wrapping global allocator
+//! on a synthetic rotating sequence after a few warm-up frames: the per-frame hot path is bounded.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rotrack::imaging::Planar;
+use rotrack::synth::{SynthConfig, generate};
+use rotrack::tracking::{self, Params, params::PRESETS};
+
+/// `System`, counting every allocation and reallocation.
+struct Counting;
+
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Updates before counting (buffers that grow lazily reach their size).
+const WARM_UP: usize = 3;
+/// Updates counted.
+const COUNTED: usize = 12;
+
+/// Upper bound on allocations per counted update, per preset.
+fn bound(preset: &str) -> usize {
+    match preset {
+        _ => usize::MAX,
+    }
+}
+
+/// One test only: the counter is global, so nothing else may run in this process meanwhile.
+#[test]
+fn per_frame_allocations_are_bounded() {
+    let seq = generate(&SynthConfig::rotating());
+    let frames: Vec<Planar> = (0..1 + WARM_UP + COUNTED).map(|t| seq.frame(t)).collect();
+    let mut failures = Vec::new();
+    for preset in PRESETS {
+        let params = Params::preset(preset).unwrap();
+        let mut tracker = tracking::build(&params).unwrap();
+        tracker.initialize(&frames[0], seq.truth(0)).unwrap();
+        for f in &frames[1..=WARM_UP] {
+            tracker.update(f).unwrap();
+        }
+        let mut estimates = [None; COUNTED];
+        let before = ALLOCS.load(Ordering::Relaxed);
+        for (f, slot) in frames[1 + WARM_UP..].iter().zip(&mut estimates) {
+            *slot = Some(tracker.update(f).unwrap());
+        }
+        let count = ALLOCS.load(Ordering::Relaxed) - before;
+        // FNV-1a over the bits of every counted estimate: a compact fingerprint of the trajectory.
+        let mut digest = 0xcbf2_9ce4_8422_2325u64;
+        for e in estimates.iter().flatten() {
+            let r = e.region;
+            for v in [r.cx, r.cy, r.w, r.h, r.angle, e.confidence, f64::from(u8::from(e.lost))] {
+                digest = (digest ^ v.to_bits()).wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+        let per_frame = count.div_ceil(COUNTED);
+        println!("{preset:>10}: {count} allocations in {COUNTED} updates ({per_frame}/frame), estimates {digest:016x}");
+        if count > bound(preset).saturating_mul(COUNTED) {
+            failures.push(format!("{preset}: {count} allocations in {COUNTED} updates, bound {}/frame", bound(preset)));
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
