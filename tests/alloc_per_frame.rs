@@ -39,12 +39,10 @@ const WARM_UP: usize = 3;
 /// Updates counted.
 const COUNTED: usize = 12;
 
-/// Upper bound on allocations per counted update, per preset.
-fn bound(preset: &str) -> usize {
-    match preset {
-        _ => usize::MAX,
-    }
-}
+/// Allocations allowed per counted update, every preset: the trackers own all their buffers.
+/// (Before the buffers were made tracker-owned: cfnet/cfnet-d 2, cfnet-ds/-dsr 4, siamfc/-d 11,
+/// siamfc-ds 13, siamfc-dsr 25.)
+const BOUND: usize = 0;
 
 /// One test only: the counter is global, so nothing else may run in this process meanwhile.
 #[test]
@@ -75,8 +73,8 @@ fn per_frame_allocations_are_bounded() {
         }
         let per_frame = count.div_ceil(COUNTED);
         println!("{preset:>10}: {count} allocations in {COUNTED} updates ({per_frame}/frame), estimates {digest:016x}");
-        if count > bound(preset).saturating_mul(COUNTED) {
-            failures.push(format!("{preset}: {count} allocations in {COUNTED} updates, bound {}/frame", bound(preset)));
+        if count > BOUND * COUNTED {
+            failures.push(format!("{preset}: {count} allocations in {COUNTED} updates, bound {BOUND}/frame"));
         }
     }
     assert!(failures.is_empty(), "{failures:#?}");

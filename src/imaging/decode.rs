@@ -5,6 +5,10 @@
 //! and images above [`MAX_SIDE`] pixels per side or [`MAX_PIXELS`] pixels in all are refused with
 //! [`DecodeError::TooLarge`]; the decoder also runs under the same limits. Empty, truncated or
 //! unrecognised data give [`DecodeError::Format`], never a panic.
+//!
+//! JPEG goes straight through `zune-jpeg` (the decoder the `image` crate wraps, with the same
+//! options), skipping the format guess, the second header parse and the `DynamicImage`; other
+//! formats go through `image`.
 
 use super::Planar;
 use image::{DynamicImage, ImageReader, Limits};
@@ -96,6 +100,9 @@ pub fn decode_with(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Pla
     if bytes.is_empty() {
         return Err(fmt("empty data".into()));
     }
+    if bytes.starts_with(&JPEG_MAGIC) {
+        return decode_jpeg(bytes, name, opts);
+    }
     let reader = || -> Result<ImageReader<Cursor<&[u8]>>, DecodeError> {
         let r = ImageReader::new(Cursor::new(bytes))
             .with_guessed_format()
@@ -106,8 +113,28 @@ pub fn decode_with(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Pla
         Ok(r)
     };
     let (width, height) = reader()?.into_dimensions().map_err(|e| fmt(e.to_string()))?;
+    check_size(name, width, height, opts)?;
+    let mut r = reader()?;
+    let mut limits = Limits::default();
+    limits.max_image_width = Some(opts.max_side);
+    limits.max_image_height = Some(opts.max_side);
+    // Room for the decoded image at 16 bits × 4 channels plus the decoder's own buffers.
+    limits.max_alloc = Some(opts.max_pixels.saturating_mul(16).max(1 << 26));
+    r.limits(limits);
+    let img = r.decode().map_err(|e| fmt(e.to_string()))?;
+    Ok(to_planar(&img, opts.grey))
+}
+
+/// Start of every JPEG stream (SOI marker and the next marker's first byte), as `image` guesses it.
+const JPEG_MAGIC: [u8; 3] = [0xFF, 0xD8, 0xFF];
+
+/// The size check shared by both paths.
+fn check_size(name: &str, width: u32, height: u32, opts: &DecodeOptions) -> Result<(), DecodeError> {
     if width == 0 || height == 0 {
-        return Err(fmt(format!("empty image ({width}×{height})")));
+        return Err(DecodeError::Format {
+            path: name.to_string(),
+            reason: format!("empty image ({width}×{height})"),
+        });
     }
     if width > opts.max_side || height > opts.max_side || width as u64 * height as u64 > opts.max_pixels {
         return Err(DecodeError::TooLarge {
@@ -118,15 +145,45 @@ pub fn decode_with(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Pla
             max_pixels: opts.max_pixels,
         });
     }
-    let mut r = reader()?;
-    let mut limits = Limits::default();
-    limits.max_image_width = Some(opts.max_side);
-    limits.max_image_height = Some(opts.max_side);
-    // Room for the decoded image at 16 bits × 4 channels plus the decoder's own buffers.
-    limits.max_alloc = Some(opts.max_pixels.saturating_mul(16).max(1 << 26));
-    r.limits(limits);
-    let img = r.decode().map_err(|e| fmt(e.to_string()))?;
-    Ok(to_planar(&img, opts.grey))
+    Ok(())
+}
+
+/// Decodes a JPEG stream with `zune-jpeg`: headers once, the size check, then the pixels as
+/// interleaved 8-bit RGB, RGBA, grey or grey+alpha (other colour spaces are converted to RGB, as
+/// `image` does), split into planes.
+fn decode_jpeg(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Planar, DecodeError> {
+    use zune_jpeg::zune_core::{bytestream::ZCursor, colorspace::ColorSpace, options::DecoderOptions};
+    let fmt = |reason: String| DecodeError::Format {
+        path: name.to_string(),
+        reason,
+    };
+    // No decoder-side size limit: the header size is checked here so that an oversized image is
+    // reported as too large (before any pixel buffer exists) rather than as a format error.
+    let options = DecoderOptions::default()
+        .set_strict_mode(false)
+        .set_max_width(usize::MAX)
+        .set_max_height(usize::MAX);
+    let mut dec = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), options);
+    dec.decode_headers().map_err(|e| fmt(e.to_string()))?;
+    let (w, h) = dec.dimensions().ok_or_else(|| fmt("no image dimensions".into()))?;
+    check_size(name, u32::try_from(w).unwrap_or(u32::MAX), u32::try_from(h).unwrap_or(u32::MAX), opts)?;
+    let input = dec.input_colorspace().unwrap_or(ColorSpace::RGB);
+    let out_cs = match input {
+        ColorSpace::RGB | ColorSpace::RGBA | ColorSpace::Luma | ColorSpace::LumaA => input,
+        _ => ColorSpace::RGB,
+    };
+    dec.set_options(options.jpeg_set_out_colorspace(out_cs));
+    let raw = dec.decode().map_err(|e| fmt(e.to_string()))?;
+    let (stride, used) = match out_cs {
+        ColorSpace::Luma => (1, 1),
+        ColorSpace::LumaA => (2, 1),
+        ColorSpace::RGBA => (4, 3),
+        _ => (3, 3),
+    };
+    if raw.len() < w * h * stride {
+        return Err(fmt(format!("decoder returned {} bytes for {w}×{h}×{stride}", raw.len())));
+    }
+    Ok(planes(&raw, stride, used, w, h, 1.0, opts.grey))
 }
 
 /// Converts a decoded image into planar `f32` (see the module doc for the channel rules).

@@ -2,9 +2,9 @@
 //! features in the target's rotated frame, updated by a rolling average, with S, D and the CFNet
 //! variant of R (the current sampling rotated by `[−ζ, 0, +ζ]` each frame).
 
-use ndarray::{Array2, ArrayView2};
+use ndarray::Array2;
 
-use super::consistency::{Displacement, DisplacementParams, fuse_maps, gaussian_weights};
+use super::consistency::{Displacement, DisplacementParams, fuse_slices, gaussian_weights_into};
 use super::params::Params;
 use super::sampling::{Sampler, check_frame, clamp_to_frame, scale_factors};
 use super::{Estimate, TrackError, Tracker};
@@ -28,6 +28,10 @@ struct State {
     scale: f64,
     size: (f64, f64),
     displacement: Option<Displacement>,
+    /// Rotations and scale factors searched each frame, and the scale-fusion weights (reused).
+    rotations: Vec<f64>,
+    scales: Vec<f64>,
+    weights: Vec<f64>,
 }
 
 /// The CFNet-style tracker (presets `cfnet*` and `default`).
@@ -82,7 +86,9 @@ impl Tracker for CfTracker {
         let centre = Point::new(target.cx, target.cy);
         sampler.spectra(frame, centre, target.angle, 1.0, Some(&window), &mut spectra);
         filter.train(&spectra, 1.0);
-        let n_maps = self.rotations().len() * scale_factors(p.scale.count, p.scale.step).len();
+        let rotations = self.rotations();
+        let scales = scale_factors(p.scale.count, p.scale.step);
+        let n_maps = rotations.len() * scales.len();
         let displacement = p.displacement.enabled.then(|| {
             let mut d = Displacement::new(DisplacementParams {
                 w_angle: p.displacement.w_angle,
@@ -105,16 +111,18 @@ impl Tracker for CfTracker {
             size: (target.w, target.h),
             displacement,
             sampler,
+            weights: Vec::with_capacity(scales.len()),
+            rotations,
+            scales,
         });
         Ok(Estimate { region: target, confidence: 1.0, lost: false })
     }
 
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {
         check_frame(frame)?;
-        let rotations = self.rotations();
         let p = &self.params;
         let st = self.state.as_mut().ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
-        let scales = scale_factors(p.scale.count, p.scale.step);
+        let (rotations, scales) = (&st.rotations, &st.scales);
         let (ns, mid) = (scales.len(), scales.len() / 2);
         let (gh, gw) = (st.sampler.gh, st.sampler.gw);
         // Every (rotation, scale) response; the best penalised peak per rotation.
@@ -141,11 +149,8 @@ impl Tracker for CfTracker {
         };
         let rotation = rotations[ri];
         let map: &[f32] = if p.scale.consistency && ns > 1 {
-            let views: Vec<ArrayView2<f32>> = st.maps[ri * ns..(ri + 1) * ns]
-                .iter()
-                .filter_map(|m| ArrayView2::from_shape((gh, gw), m).ok())
-                .collect();
-            fuse_maps(&views, &gaussian_weights(ns, si as f64, p.scale.sigma), &mut st.fused);
+            gaussian_weights_into(ns, si as f64, p.scale.sigma, &mut st.weights);
+            fuse_slices(st.maps[ri * ns..(ri + 1) * ns].iter().map(|m| &m[..]), &st.weights, &mut st.fused);
             st.fused.as_slice().unwrap_or(&st.maps[ri * ns + si])
         } else {
             &st.maps[ri * ns + si]

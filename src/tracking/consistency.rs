@@ -83,12 +83,21 @@ impl Displacement {
 /// Gaussian weights `w_i = exp(-((i-μ)/σ)²) / (√(2π)·σ)` for `i = 0..n` (S and R fusion).
 /// A non-positive or non-finite σ gives a one-hot weight at the index nearest μ.
 pub fn gaussian_weights(n: usize, centre: f64, sigma: f64) -> Vec<f64> {
+    let mut out = Vec::with_capacity(n);
+    gaussian_weights_into(n, centre, sigma, &mut out);
+    out
+}
+
+/// [`gaussian_weights`] into a reused buffer (no allocation once its capacity reaches `n`).
+pub fn gaussian_weights_into(n: usize, centre: f64, sigma: f64, out: &mut Vec<f64>) {
+    out.clear();
     if !(sigma > 0.0 && sigma.is_finite()) {
         let k = if centre.is_finite() { centre.round().clamp(0.0, n.saturating_sub(1) as f64) as usize } else { 0 };
-        return (0..n).map(|i| if i == k { 1.0 } else { 0.0 }).collect();
+        out.extend((0..n).map(|i| if i == k { 1.0 } else { 0.0 }));
+        return;
     }
     let norm = 1.0 / ((2.0 * std::f64::consts::PI).sqrt() * sigma);
-    (0..n).map(|i| (-((i as f64 - centre) / sigma).powi(2)).exp() * norm).collect()
+    out.extend((0..n).map(|i| (-((i as f64 - centre) / sigma).powi(2)).exp() * norm));
 }
 
 /// Weighted average `out = Σ w_i·map_i / Σ w_i` of equally shaped maps. Maps whose shape differs from
@@ -118,14 +127,46 @@ pub fn fuse_maps(maps: &[ArrayView2<f32>], weights: &[f64], out: &mut Array2<f32
     }
 }
 
+/// [`fuse_maps`] over row-major maps of `out`'s shape, without building views (no allocation).
+/// Maps of another length, and non-finite or negative weights, are skipped.
+pub fn fuse_slices<'a>(maps: impl IntoIterator<Item = &'a [f32]>, weights: &[f64], out: &mut Array2<f32>) {
+    out.fill(0.0);
+    let Some(dst) = out.as_slice_mut() else { return };
+    let mut total = 0.0;
+    for (m, &w) in maps.into_iter().zip(weights) {
+        if m.len() != dst.len() || !(w.is_finite() && w > 0.0) {
+            continue;
+        }
+        total += w;
+        let w = w as f32;
+        for (o, &v) in dst.iter_mut().zip(m) {
+            *o += w * v;
+        }
+    }
+    if total > 0.0 {
+        let inv = (1.0 / total) as f32;
+        dst.iter_mut().for_each(|v| *v *= inv);
+    }
+}
+
 /// R: the indices of the `k` bank angles nearest `current` (wrap-aware), ordered by their signed
 /// angular offset from `current` (so neighbours in the result are neighbours in angle).
 pub fn nearest_angles(bank: &[f64], current: f64, k: usize) -> Vec<usize> {
-    let mut idx: Vec<(usize, f64)> = bank.iter().enumerate().map(|(i, &a)| (i, wrap_angle(a - current))).collect();
-    idx.sort_by(|a, b| a.1.abs().total_cmp(&b.1.abs()).then(a.0.cmp(&b.0)));
-    idx.truncate(k);
-    idx.sort_by(|a, b| a.1.total_cmp(&b.1));
-    idx.into_iter().map(|(i, _)| i).collect()
+    let (mut scratch, mut out) = (Vec::with_capacity(bank.len()), Vec::with_capacity(k.min(bank.len())));
+    nearest_angles_into(bank, current, k, &mut scratch, &mut out);
+    out
+}
+
+/// [`nearest_angles`] into reused buffers (no allocation once their capacity reaches the bank size).
+pub fn nearest_angles_into(bank: &[f64], current: f64, k: usize, scratch: &mut Vec<(usize, f64)>, out: &mut Vec<usize>) {
+    scratch.clear();
+    scratch.extend(bank.iter().enumerate().map(|(i, &a)| (i, wrap_angle(a - current))));
+    // Unstable sorts do not allocate; both orders are total (index, then distinct bank offsets).
+    scratch.sort_unstable_by(|a, b| a.1.abs().total_cmp(&b.1.abs()).then(a.0.cmp(&b.0)));
+    scratch.truncate(k);
+    scratch.sort_unstable_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+    out.clear();
+    out.extend(scratch.iter().map(|(i, _)| *i));
 }
 
 /// Displacements below this many pixels count as this many (guards `score / displacement`).

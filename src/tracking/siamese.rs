@@ -2,10 +2,11 @@
 //! search features over a scale pyramid, with S, D and the SiamFC variant of R (an exemplar bank
 //! rotated once at initialisation; each frame the nearest angles compete, fused around the best).
 
-use ndarray::{Array2, ArrayView2, Axis};
+use ndarray::{Array2, Array3, Axis};
 
 use super::consistency::{
-    Displacement, DisplacementParams, blend_angle, fuse_maps, gaussian_weights, nearest_angles, pick_candidate,
+    Displacement, DisplacementParams, blend_angle, fuse_slices, gaussian_weights_into, nearest_angles_into,
+    pick_candidate,
 };
 use super::params::Params;
 use super::sampling::{Sampler, check_frame, clamp_to_frame, scale_factors};
@@ -43,6 +44,18 @@ struct State {
     scale: f64,
     size: (f64, f64),
     displacement: Option<Displacement>,
+    /// Per-frame scratch, sized at initialisation: scale factors, a copy of the search features,
+    /// fusion weights, the nearest bank angles (and their sort buffer), per-angle winners, the
+    /// candidate order, candidates and their confidences.
+    scales: Vec<f64>,
+    feat: Array3<f32>,
+    weights: Vec<f64>,
+    nearest: Vec<usize>,
+    nearest_scratch: Vec<(usize, f64)>,
+    per_angle: Vec<(usize, f64)>,
+    order: Vec<usize>,
+    candidates: Vec<(Point, f64)>,
+    peaks: Vec<f64>,
 }
 
 /// The SiamFC-style tracker (presets `siamfc*`).
@@ -168,8 +181,9 @@ impl Tracker for SiamTracker {
                 window[i * gw + j] = hann[((i + gh / 2) % gh) * gw + (j + gw / 2) % gw];
             }
         }
-        let ns = scale_factors(p.scale.count, p.scale.step).len();
-        let k = p.rotation.nearest.clamp(1, bank.len());
+        let scales = scale_factors(p.scale.count, p.scale.step);
+        let (ns, n_bank) = (scales.len(), bank.len());
+        let k = p.rotation.nearest.clamp(1, n_bank);
         let displacement = p.displacement.enabled.then(|| {
             let mut d = Displacement::new(DisplacementParams {
                 w_angle: p.displacement.w_angle,
@@ -196,7 +210,16 @@ impl Tracker for SiamTracker {
             scale: 1.0,
             size: (target.w, target.h),
             displacement,
+            feat: Array3::zeros((sampler.channels(), gh, gw)),
             sampler,
+            weights: Vec::with_capacity(ns.max(k)),
+            nearest: Vec::with_capacity(n_bank),
+            nearest_scratch: Vec::with_capacity(n_bank),
+            per_angle: Vec::with_capacity(k),
+            order: Vec::with_capacity(k),
+            candidates: Vec::with_capacity(k),
+            peaks: Vec::with_capacity(k),
+            scales,
         });
         Ok(Estimate { region: target, confidence: 1.0, lost: false })
     }
@@ -205,14 +228,20 @@ impl Tracker for SiamTracker {
         check_frame(frame)?;
         let p = &self.params;
         let st = self.state.as_mut().ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
-        let scales = scale_factors(p.scale.count, p.scale.step);
+        let scales = &st.scales;
         let (ns, mid) = (scales.len(), scales.len() / 2);
         let (gh, gw) = (st.sampler.gh, st.sampler.gw);
         let n = gh * gw;
         // Search features per scale, their spectra and local energies.
         for (si, &s) in scales.iter().enumerate() {
-            let mut feat = st.sampler.features(frame, st.centre, st.base_angle, st.scale * s).clone();
-            centre_channels(&mut feat, None);
+            let feat = &mut st.feat;
+            let sampled = st.sampler.features(frame, st.centre, st.base_angle, st.scale * s);
+            if feat.dim() == sampled.dim() {
+                feat.assign(sampled);
+            } else {
+                *feat = sampled.clone();
+            }
+            centre_channels(feat, None);
             st.real.iter_mut().for_each(|v| *v = 0.0);
             for (c, spec) in st.search[si].iter_mut().enumerate() {
                 let chan = feat.index_axis(Axis(0), c);
@@ -230,10 +259,12 @@ impl Tracker for SiamTracker {
             fft.inverse(&mut st.resp, &mut st.energy[si]);
         }
         let k = p.rotation.nearest.clamp(1, st.bank.len());
-        let nearest = nearest_angles(&st.bank, st.angle, k);
+        nearest_angles_into(&st.bank, st.angle, k, &mut st.nearest_scratch, &mut st.nearest);
+        let nearest = &st.nearest;
         let wi = p.siamese.window_influence.clamp(0.0, 1.0) as f32;
         // Per nearest angle: the winning scale and its penalised score.
-        let mut per_angle: Vec<(usize, f64)> = Vec::with_capacity(nearest.len());
+        let per_angle = &mut st.per_angle;
+        per_angle.clear();
         for (ni, &b) in nearest.iter().enumerate() {
             let mut win = (mid, f64::NEG_INFINITY);
             for si in 0..ns {
@@ -257,26 +288,26 @@ impl Tracker for SiamTracker {
             let (si, _) = win;
             let slot = &mut st.angle_maps[ni];
             if p.scale.consistency && ns > 1 {
-                let views: Vec<ArrayView2<f32>> = st.maps[ni * ns..(ni + 1) * ns]
-                    .iter()
-                    .filter_map(|m| ArrayView2::from_shape((gh, gw), m.as_slice()).ok())
-                    .collect();
-                fuse_maps(&views, &gaussian_weights(ns, si as f64, p.scale.sigma), slot);
+                gaussian_weights_into(ns, si as f64, p.scale.sigma, &mut st.weights);
+                fuse_slices(st.maps[ni * ns..(ni + 1) * ns].iter().map(|m| &m[..]), &st.weights, slot);
             } else if let Some(dst) = slot.as_slice_mut() {
                 dst.copy_from_slice(&st.maps[ni * ns + si][..n]);
             }
             per_angle.push(win);
         }
         // R: candidates fused around the top angle maps; the best score per displacement wins.
-        let mut order: Vec<usize> = (0..nearest.len()).collect();
-        order.sort_by(|a, b| per_angle[*b].1.total_cmp(&per_angle[*a].1));
+        let order = &mut st.order;
+        order.clear();
+        order.extend(0..nearest.len());
+        // Ties keep the angle order, as a stable sort would.
+        order.sort_unstable_by(|a, b| per_angle[*b].1.total_cmp(&per_angle[*a].1).then(a.cmp(b)));
         order.truncate(p.rotation.top.max(1));
-        let mut candidates = Vec::with_capacity(order.len());
-        let mut peaks = Vec::with_capacity(order.len());
-        for &t in &order {
-            let weights = gaussian_weights(nearest.len(), t as f64, p.rotation.sigma);
-            let views: Vec<ArrayView2<f32>> = st.angle_maps.iter().map(|m| m.view()).collect();
-            fuse_maps(&views, &weights, &mut st.fused);
+        let (candidates, peaks) = (&mut st.candidates, &mut st.peaks);
+        candidates.clear();
+        peaks.clear();
+        for &t in order.iter() {
+            gaussian_weights_into(nearest.len(), t as f64, p.rotation.sigma, &mut st.weights);
+            fuse_slices(st.angle_maps.iter().map(|m| m.as_slice().unwrap_or(&[])), &st.weights, &mut st.fused);
             let map = st.fused.as_slice().unwrap_or(&[]);
             let peak = find_peak(map, gh, gw);
             let conf = psr(map, gh, gw, &peak, super::cf::psr_exclude(gh, gw));
