@@ -128,5 +128,10 @@ fn fourier(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, decode, sampling_and_features, fourier);
+// No plots: the plotters backend needs system fonts, which CI machines may lack.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = decode, sampling_and_features, fourier
+}
 criterion_main!(benches);

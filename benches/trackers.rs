@@ -41,5 +41,10 @@ fn updates(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, updates);
+// No plots: the plotters backend needs system fonts, which CI machines may lack.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = updates
+}
 criterion_main!(benches);
