@@ -27,7 +27,11 @@ fn synth_frame(w: usize, h: usize) -> Planar {
 fn jpeg(frame: &Planar) -> Vec<u8> {
     let (ch, h, w) = frame.dim();
     let mut raw = vec![0u8; ch * h * w];
-    for ((i, j, k), px) in raw.iter_mut().enumerate().map(|(n, px)| ((n / ch / w, (n / ch) % w, n % ch), px)) {
+    for ((i, j, k), px) in raw
+        .iter_mut()
+        .enumerate()
+        .map(|(n, px)| ((n / ch / w, (n / ch) % w, n % ch), px))
+    {
         *px = frame[[k, i, j]].clamp(0.0, 255.0) as u8;
     }
     let mut out = Vec::new();
@@ -39,13 +43,19 @@ fn jpeg(frame: &Planar) -> Vec<u8> {
 
 /// The `image` crate's generic path (format guess, `DynamicImage`), then the planar conversion.
 fn decode_with_image(bytes: &[u8]) -> Planar {
-    let img = image::ImageReader::new(Cursor::new(bytes)).with_guessed_format().unwrap().decode().unwrap();
+    let img = image::ImageReader::new(Cursor::new(bytes))
+        .with_guessed_format()
+        .unwrap()
+        .decode()
+        .unwrap();
     to_planar(&img, false)
 }
 
 fn decode(c: &mut Criterion) {
     let mut g = c.benchmark_group("decode");
-    g.sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1));
+    g.sample_size(20)
+        .measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_secs(1));
     for (w, h) in [(640, 480), (1920, 1080)] {
         let bytes = jpeg(&synth_frame(w, h));
         let size = format!("{w}x{h}");
@@ -68,28 +78,45 @@ const GRID: usize = PATCH / 4;
 fn sampling_and_features(c: &mut Criterion) {
     let frame = synth_frame(640, 480);
     let mut g = c.benchmark_group("per_patch");
-    g.sample_size(20).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_secs(1));
-    let warp = Warp { cx: 320.0, cy: 240.0, angle: 0.3, scale: 1.3 };
+    g.sample_size(20)
+        .measurement_time(Duration::from_secs(2))
+        .warm_up_time(Duration::from_secs(1));
+    let warp = Warp {
+        cx: 320.0,
+        cy: 240.0,
+        angle: 0.3,
+        scale: 1.3,
+    };
     let mut patch = Planar::zeros((3, PATCH, PATCH));
-    g.bench_function("sample_into_3x144x144", |b| b.iter(|| sample_into(black_box(frame.view()), &warp, &mut patch)));
+    g.bench_function("sample_into_3x144x144", |b| {
+        b.iter(|| sample_into(black_box(frame.view()), &warp, &mut patch))
+    });
     sample_into(frame.view(), &warp, &mut patch);
     let mut fhog = Fhog::new(4);
     let mut out = ndarray::Array3::zeros((fhog.channels(), GRID, GRID));
-    g.bench_function("fhog_144x144", |b| b.iter(|| fhog.extract(black_box(patch.view()), &mut out)));
+    g.bench_function("fhog_144x144", |b| {
+        b.iter(|| fhog.extract(black_box(patch.view()), &mut out))
+    });
     let mut hc = HandCrafted::new(&FeatureConfig::default()).unwrap();
     let mut out = ndarray::Array3::zeros((hc.channels(), GRID, GRID));
-    g.bench_function("handcrafted_144x144", |b| b.iter(|| hc.extract(black_box(patch.view()), &mut out)));
+    g.bench_function("handcrafted_144x144", |b| {
+        b.iter(|| hc.extract(black_box(patch.view()), &mut out))
+    });
     g.finish();
 }
 
 fn fourier(c: &mut Criterion) {
     let channels = FeatureConfig::default().channels();
     let mut g = c.benchmark_group("fourier");
-    g.sample_size(20).measurement_time(Duration::from_secs(2)).warm_up_time(Duration::from_secs(1));
+    g.sample_size(20)
+        .measurement_time(Duration::from_secs(2))
+        .warm_up_time(Duration::from_secs(1));
     for side in [GRID, 64] {
         let mut fft = Fft2::new(side, side);
         let n = fft.spectrum_len();
-        let real: Vec<f32> = (0..side * side).map(|k| ((k * 7919) % 255) as f32 / 255.0 - 0.5).collect();
+        let real: Vec<f32> = (0..side * side)
+            .map(|k| ((k * 7919) % 255) as f32 / 255.0 - 0.5)
+            .collect();
         let mut spec = vec![C32::default(); n];
         let mut back = vec![0f32; side * side];
         g.bench_function(BenchmarkId::new("forward_1ch", side), |b| {

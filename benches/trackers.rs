@@ -16,7 +16,9 @@ fn updates(c: &mut Criterion) {
     let frames: Vec<Planar> = (0..=PASS).map(|t| seq.frame(t)).collect();
     let start = seq.truth(0);
     let mut g = c.benchmark_group("update");
-    g.sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_secs(1));
+    g.sample_size(20)
+        .measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_secs(1));
     for preset in PRESETS {
         let params = Params::preset(preset).unwrap();
         let mut tracker = tracking::build(&params).unwrap();

@@ -88,12 +88,17 @@ fn per_frame_allocations_are_bounded_and_threads_do_not_change_results() {
         let per_frame = count.div_ceil(COUNTED);
         println!("{preset:>10}: {count} allocations in {COUNTED} updates ({per_frame}/frame), estimates {digest:016x}");
         if count > BOUND * COUNTED {
-            failures.push(format!("{preset}: {count} allocations in {COUNTED} updates, bound {BOUND}/frame"));
+            failures.push(format!(
+                "{preset}: {count} allocations in {COUNTED} updates, bound {BOUND}/frame"
+            ));
         }
         digests.push(digest);
     }
     assert!(failures.is_empty(), "{failures:#?}");
     let pool = rayon::ThreadPoolBuilder::new().num_threads(4).build().unwrap();
     let parallel: Vec<u64> = pool.install(|| PRESETS.par_iter().map(|p| run(p, &frames, start).1).collect());
-    assert_eq!(parallel, digests, "trajectories differ when the presets run in parallel");
+    assert_eq!(
+        parallel, digests,
+        "trajectories differ when the presets run in parallel"
+    );
 }

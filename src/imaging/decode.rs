@@ -166,7 +166,12 @@ fn decode_jpeg(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Planar,
     let mut dec = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), options);
     dec.decode_headers().map_err(|e| fmt(e.to_string()))?;
     let (w, h) = dec.dimensions().ok_or_else(|| fmt("no image dimensions".into()))?;
-    check_size(name, u32::try_from(w).unwrap_or(u32::MAX), u32::try_from(h).unwrap_or(u32::MAX), opts)?;
+    check_size(
+        name,
+        u32::try_from(w).unwrap_or(u32::MAX),
+        u32::try_from(h).unwrap_or(u32::MAX),
+        opts,
+    )?;
     let input = dec.input_colorspace().unwrap_or(ColorSpace::RGB);
     let out_cs = match input {
         ColorSpace::RGB | ColorSpace::RGBA | ColorSpace::Luma | ColorSpace::LumaA => input,
@@ -181,7 +186,10 @@ fn decode_jpeg(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Planar,
         _ => (3, 3),
     };
     if raw.len() < w * h * stride {
-        return Err(fmt(format!("decoder returned {} bytes for {w}×{h}×{stride}", raw.len())));
+        return Err(fmt(format!(
+            "decoder returned {} bytes for {w}×{h}×{stride}",
+            raw.len()
+        )));
     }
     Ok(planes(&raw, stride, used, w, h, 1.0, opts.grey))
 }

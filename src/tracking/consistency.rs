@@ -158,7 +158,13 @@ pub fn nearest_angles(bank: &[f64], current: f64, k: usize) -> Vec<usize> {
 }
 
 /// [`nearest_angles`] into reused buffers (no allocation once their capacity reaches the bank size).
-pub fn nearest_angles_into(bank: &[f64], current: f64, k: usize, scratch: &mut Vec<(usize, f64)>, out: &mut Vec<usize>) {
+pub fn nearest_angles_into(
+    bank: &[f64],
+    current: f64,
+    k: usize,
+    scratch: &mut Vec<(usize, f64)>,
+    out: &mut Vec<usize>,
+) {
     scratch.clear();
     scratch.extend(bank.iter().enumerate().map(|(i, &a)| (i, wrap_angle(a - current))));
     // Unstable sorts do not allocate; both orders are total (index, then distinct bank offsets).

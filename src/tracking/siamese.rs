@@ -317,7 +317,7 @@ impl Tracker for SiamTracker {
             candidates.push((Point::new(st.centre.x + ox, st.centre.y + oy), peak.value as f64));
             peaks.push(conf);
         }
-        let c = if candidates.len() > 1 { pick_candidate(&candidates, st.centre) } else { 0 };
+        let c = if candidates.len() > 1 { pick_candidate(candidates, st.centre) } else { 0 };
         let (Some(&t), Some(&(measured, _)), Some(&confidence)) = (order.get(c), candidates.get(c), peaks.get(c))
         else {
             return Err(TrackError::Unavailable("no response".into()));
@@ -338,7 +338,7 @@ impl Tracker for SiamTracker {
                 // the candidate chosen by score/displacement, which locks onto a neighbour bin when the
                 // candidates' positions differ by a pixel or two.
                 let best = order.first().copied().unwrap_or(t);
-                let winner = refine_angle(&st.bank, &nearest, &per_angle, best);
+                let winner = refine_angle(&st.bank, nearest, per_angle, best);
                 st.angle = blend_angle(winner, st.angle, p.rotation.damping);
             }
             let lr = p.scale.learning_rate;
