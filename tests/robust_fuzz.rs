@@ -268,7 +268,7 @@ fn exercise(rt: &tokio::runtime::Runtime, input: &[u8]) {
                         "region '{text}' gave an invalid rotated rect {rr:?}"
                     );
                 }
-                let _ = r.to_wire();
+                let _ = r.to_text();
             }
             match ImageRef::parse(text) {
                 Ok(ImageRef::Path(_)) | Err(_) => {}
