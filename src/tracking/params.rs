@@ -270,7 +270,7 @@ pub struct Params {
     pub nano: super::nano::NanoParams,
 }
 
-/// Names of the built-in presets.
+/// Names of the built-in hand-crafted presets (they run in every build).
 pub const PRESETS: &[&str] = &[
     "default",
     "siamfc",
@@ -281,13 +281,10 @@ pub const PRESETS: &[&str] = &[
     "cfnet-d",
     "cfnet-ds",
     "cfnet-dsr",
-    "nano",
-    "nano-d",
-    "nano-ds",
-    "nano-r",
-    "nano-dr",
-    "nano-dsr",
 ];
+
+/// Names of the learned presets (`base = nano`): they need the `backbone` feature and the networks.
+pub const LEARNED_PRESETS: &[&str] = &["nano", "nano-d", "nano-ds", "nano-r", "nano-dr", "nano-dsr"];
 
 /// A paper variant: base plus which of D, S, R are on.
 fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
@@ -320,9 +317,10 @@ impl Params {
     /// The parameters of a named preset.
     pub fn preset(name: &str) -> Result<Self, ParamError> {
         match name {
-            // The full cfnet-dsr search measured best on the 20 real sequences (one-pass AUC 0.605
-            // against 0.562 with `rotation.scales_at_best_only = true` and `window.cells = 32`).
-            "default" => Ok(Self::default()),
+            // siamfc-dsr: on the 20 real sequences (`rotrack bench`, one pass, VOT overlap) it
+            // scored AUC 0.616 at 128 FPS with decoding, against cfnet-dsr's 0.610 at 27 FPS in the
+            // same run; siamfc-ds scored higher (0.651) but does not estimate rotation.
+            "default" => Ok(variant(Base::Siamfc, true, true, true)),
             "siamfc" => Ok(variant(Base::Siamfc, false, false, false)),
             "siamfc-d" => Ok(variant(Base::Siamfc, true, false, false)),
             "siamfc-ds" => Ok(variant(Base::Siamfc, true, true, false)),
@@ -380,7 +378,7 @@ impl Params {
 fn unknown_preset(name: &str) -> ParamError {
     ParamError::UnknownPreset {
         name: name.to_string(),
-        valid: PRESETS.iter().map(|s| s.to_string()).collect(),
+        valid: PRESETS.iter().chain(LEARNED_PRESETS).map(|s| s.to_string()).collect(),
     }
 }
 
