@@ -74,13 +74,6 @@ pub fn build(params: &Params) -> Result<Box<dyn Tracker>, TrackError> {
     if params.base == params::Base::Nano {
         return build_nano(params);
     }
-    let f = &params.features;
-    let cfg = crate::features::FeatureConfig {
-        fhog: f.fhog,
-        grey: f.grey,
-        colour: f.colour,
-        cell: f.cell,
-    };
-    let extractor = crate::features::HandCrafted::new(&cfg).map_err(|e| TrackError::Unavailable(e.to_string()))?;
+    let extractor = crate::features::HandCrafted::new(&params.features).map_err(|e| TrackError::Unavailable(e.to_string()))?;
     build_with(params, Box::new(extractor))
 }

@@ -28,31 +28,6 @@ pub enum Base {
     Nano,
 }
 
-/// Which feature channels φ uses (mirrors `features::FeatureConfig`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FeatureParams {
-    /// FHOG channels (31, Felzenszwalb variant).
-    pub fhog: bool,
-    /// One grey channel `grey/255 − 0.5`.
-    pub grey: bool,
-    /// Colour channels at cell resolution.
-    pub colour: bool,
-    /// Patch pixels per feature cell.
-    pub cell: usize,
-}
-
-impl Default for FeatureParams {
-    fn default() -> Self {
-        Self {
-            fhog: true,
-            grey: true,
-            colour: true,
-            cell: 4,
-        }
-    }
-}
-
 /// The sampled search window and its feature grid.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -243,7 +218,7 @@ pub struct Params {
     pub base: Base,
     /// Feature channels.
     #[serde(default)]
-    pub features: FeatureParams,
+    pub features: crate::features::FeatureConfig,
     /// Search window and feature grid.
     #[serde(default)]
     pub window: WindowParams,
