@@ -5,7 +5,8 @@
 mod backbone_common;
 
 use backbone_common::{iou, model_dir};
-use rotrack::backbone::nano::{NanoTracker, preset};
+use rotrack::backbone::nano::NanoTracker;
+use rotrack::tracking::nano::preset;
 use rotrack::synth::{SynthConfig, generate};
 use rotrack::tracking::Tracker;
 
