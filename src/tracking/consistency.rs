@@ -111,20 +111,9 @@ pub fn fuse_maps(maps: &[ArrayView2<f32>], weights: &[f64], out: &mut Array2<f32
     if out.dim() != first.dim() {
         *out = Array2::zeros(first.dim());
     }
-    out.fill(0.0);
-    let mut total = 0.0;
-    for (m, &w) in maps.iter().zip(weights) {
-        if m.dim() != first.dim() || !(w.is_finite() && w > 0.0) {
-            continue;
-        }
-        total += w;
-        let w = w as f32;
-        ndarray::Zip::from(&mut *out).and(m).for_each(|o, &v| *o += w * v);
-    }
-    if total > 0.0 {
-        let inv = (1.0 / total) as f32;
-        out.mapv_inplace(|v| v * inv);
-    }
+    // A map without a contiguous row-major layout reads as empty, so it is skipped like a map of
+    // another shape.
+    fuse_slices(maps.iter().map(|m| m.as_slice().unwrap_or(&[])), weights, out);
 }
 
 /// [`fuse_maps`] over row-major maps of `out`'s shape, without building views (no allocation).
