@@ -112,18 +112,20 @@ impl Fhog {
             // Row pass: centred differences of every channel, keeping the strongest per pixel.
             for k in 0..ch {
                 let p = &src[k * plane..(k + 1) * plane];
-                let (up, mid, down) = (
-                    &p[ym * w..(ym + 1) * w],
-                    &p[y * w..(y + 1) * w],
-                    &p[yp * w..(yp + 1) * w],
-                );
-                for x in 0..w {
-                    let dx = mid[(x + 1).min(w - 1)] - mid[x.saturating_sub(1)];
-                    let dy = down[x] - up[x];
+                let (up, mid, down) = (&p[ym * w..(ym + 1) * w], &p[y * w..(y + 1) * w], &p[yp * w..(yp + 1) * w]);
+                let mut keep = |x: usize, dx: f32, dy: f32| {
                     let m = dx * dx + dy * dy;
                     if k == 0 || m > gm[x] {
                         (gm[x], gx[x], gy[x]) = (m, dx, dy);
                     }
+                };
+                // The two border columns replicate; the interior runs without clamping.
+                keep(0, mid[1.min(w - 1)] - mid[0], down[0] - up[0]);
+                for x in 1..w.saturating_sub(1) {
+                    keep(x, mid[x + 1] - mid[x - 1], down[x] - up[x]);
+                }
+                if w > 1 {
+                    keep(w - 1, mid[w - 1] - mid[w - 2], down[w - 1] - up[w - 1]);
                 }
             }
             let (cy0, cy1, wy0) = self.ytab[y];
@@ -135,18 +137,19 @@ impl Fhog {
                 }
                 let mag = best.sqrt() * scale;
                 let b = atan2_positive(gy[x], gx[x]) * bins_per_radian;
-                let b0 = b.floor();
-                let f = b - b0;
-                let o0 = (b0 as usize) % SENSITIVE;
-                let o1 = (o0 + 1) % SENSITIVE;
+                // `b` lies in [0, 18]: truncation is the floor (and avoids a libm call); bin 18 is bin 0.
+                let b0 = b as usize;
+                let f = b - b0 as f32;
+                let o0 = if b0 >= SENSITIVE { 0 } else { b0 };
+                let o1 = if o0 + 1 == SENSITIVE { 0 } else { o0 + 1 };
                 let (m0, m1) = (mag * (1.0 - f), mag * f);
                 let (cx0, cx1, wx0) = self.xtab[x];
                 for (row, wy) in [(row0, wy0), (row1, 1.0 - wy0)] {
                     for (cx, wx) in [(cx0, wx0), (cx1, 1.0 - wx0)] {
                         let wgt = wy * wx;
-                        let base = row + cx * SENSITIVE;
-                        self.hist[base + o0] += wgt * m0;
-                        self.hist[base + o1] += wgt * m1;
+                        let bin = &mut self.hist[row + cx * SENSITIVE..row + (cx + 1) * SENSITIVE];
+                        bin[o0] += wgt * m0;
+                        bin[o1] += wgt * m1;
                     }
                 }
             }
