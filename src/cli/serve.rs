@@ -34,6 +34,11 @@ pub struct ServeArgs {
     /// object was given).
     #[arg(long, value_enum, default_value = "polygon")]
     pub output: OutputArg,
+    /// Do not decode the predicted next frame (`00000041.jpg` after `00000040.jpg`) while the
+    /// current one is tracked. A guess is used only when the requested path is the predicted one
+    /// and the file is unchanged since it was read, so replies are the same either way.
+    #[arg(long)]
+    pub no_prefetch: bool,
     /// `trax.name` announced in the hello.
     #[arg(long, default_value = "rotrack")]
     pub name: String,
@@ -82,6 +87,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<i32> {
             OutputArg::Rectangle => Some(OutputKind::Rectangle),
             OutputArg::Polygon => Some(OutputKind::Polygon),
         },
+        prefetch: !args.no_prefetch,
         ..Config::default()
     };
     let retry = RetryPolicy {
@@ -106,21 +112,21 @@ async fn serve(config: Config, factory: Arc<ParamsFactory>, retry: RetryPolicy) 
             return exit::CONNECTION;
         }
     };
-    let outcome = match port {
+    let report = match port {
         Some(port) => match transport::connect(port, retry).await {
             Ok(stream) => {
                 let (r, w) = stream.into_split();
-                server::run(r, w, factory, config, shutdown).await
+                server::run_reporting(r, w, factory, config, shutdown).await
             }
             Err(e) => {
                 tracing::error!("{e}");
                 return exit::CONNECTION;
             }
         },
-        None => server::run(tokio::io::stdin(), tokio::io::stdout(), factory, config, shutdown).await,
+        None => server::run_reporting(tokio::io::stdin(), tokio::io::stdout(), factory, config, shutdown).await,
     };
-    tracing::debug!("session ended: {outcome:?}");
-    outcome.exit_code()
+    tracing::debug!("session ended: {:?}; prefetch: {}", report.outcome, report.prefetch);
+    report.outcome.exit_code()
 }
 
 /// Completes with the signal's name on SIGTERM or SIGINT (never, if handlers cannot be set).

@@ -8,7 +8,7 @@
 use crate::imaging::Planar;
 use crate::imaging::decode;
 use base64::Engine;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Largest frame accepted, in pixels (100 megapixels).
 pub const MAX_PIXELS: u64 = 100_000_000;
@@ -67,14 +67,11 @@ const B64: base64::engine::GeneralPurpose = base64::engine::general_purpose::STA
 impl ImageRef {
     /// Parses an image argument.
     pub fn parse(s: &str) -> Result<Self, ImageError> {
-        if s.is_empty() {
-            return Err(ImageError::Empty);
-        }
-        if let Some(p) = s.strip_prefix("file://").or_else(|| s.strip_prefix("file:")) {
-            if p.is_empty() {
-                return Err(ImageError::Empty);
-            }
+        if let Some(p) = file_path(s) {
             return Ok(ImageRef::Path(PathBuf::from(p)));
+        }
+        if s.is_empty() || s.starts_with("file:") {
+            return Err(ImageError::Empty);
         }
         if let Some(rest) = s.strip_prefix("image:") {
             return parse_memory(rest);
@@ -82,21 +79,13 @@ impl ImageRef {
         if let Some(rest) = s.strip_prefix("data:") {
             return parse_buffer(rest);
         }
-        if looks_like_url(s) {
-            return Err(ImageError::Unsupported(s.chars().take(80).collect()));
-        }
-        Ok(ImageRef::Path(PathBuf::from(s)))
+        Err(ImageError::Unsupported(s.chars().take(80).collect()))
     }
 
     /// Decodes the frame: `(channels, height, width)`, values 0..=255.
     pub fn load(&self) -> Result<Planar, ImageError> {
         match self {
-            ImageRef::Path(p) => {
-                let name = p.display().to_string();
-                let bytes =
-                    std::fs::read(p).map_err(|source| decode::DecodeError::Io { path: name.clone(), source })?;
-                decode_checked(&bytes, &name)
-            }
+            ImageRef::Path(p) => decode_file(&read_file(p)?, p),
             ImageRef::Buffer { mime, data } => decode_checked(data, &format!("data:{mime}")),
             ImageRef::Memory { width, height, format, data } => Ok(memory_to_planar(*width, *height, *format, data)),
         }
@@ -106,6 +95,28 @@ impl ImageRef {
 /// Parses and loads an image argument.
 pub fn load(arg: &str) -> Result<Planar, ImageError> {
     ImageRef::parse(arg)?.load()
+}
+
+/// The path named by a file image reference (`file://` + path, `file:` + path or a plain path),
+/// exactly as [`ImageRef::parse`] reads it; `None` for memory, buffer, URL and empty references.
+pub fn file_path(s: &str) -> Option<&str> {
+    if let Some(p) = s.strip_prefix("file://").or_else(|| s.strip_prefix("file:")) {
+        return (!p.is_empty()).then_some(p);
+    }
+    if s.is_empty() || s.starts_with("image:") || s.starts_with("data:") || looks_like_url(s) {
+        return None;
+    }
+    Some(s)
+}
+
+/// Reads an image file's bytes; the error is the one [`ImageRef::load`] reports.
+pub fn read_file(path: &Path) -> Result<Vec<u8>, ImageError> {
+    std::fs::read(path).map_err(|source| decode::DecodeError::Io { path: path.display().to_string(), source }.into())
+}
+
+/// Decodes the bytes of the image file `path`, as [`ImageRef::load`] does after [`read_file`].
+pub fn decode_file(bytes: &[u8], path: &Path) -> Result<Planar, ImageError> {
+    decode_checked(bytes, &path.display().to_string())
 }
 
 fn looks_like_url(s: &str) -> bool {

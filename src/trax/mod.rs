@@ -3,6 +3,7 @@
 
 pub mod image;
 pub mod message;
+pub mod prefetch;
 pub mod region;
 pub mod server;
 pub mod transport;

@@ -5,13 +5,15 @@
 //! writes replies); every frame's work — decoding the image, creating trackers, initialising and
 //! updating them — runs in one `spawn_blocking` task, where the objects of a multi-object session
 //! are updated in parallel with rayon. The loop waits for that task, so a reply in progress is
-//! always finished before a shutdown is honoured.
+//! always finished before a shutdown is honoured. With [`Config::prefetch`], that task also starts
+//! decoding the predicted next frame as soon as it has the current one (see [`prefetch`]).
 
 use crate::geometry::RotatedRect;
 use crate::imaging::Planar;
 use crate::tracking::{Estimate, ParamError, Params, TrackError, Tracker};
 use crate::trax::image;
 use crate::trax::message::{Message, MessageType, Parsed, parse_line};
+use crate::trax::prefetch::{self, Prefetch, PrefetchStats};
 use crate::trax::region::{self, OutputKind};
 use crate::trax::transport::{LineReader, LineWriter, MAX_LINE, TransportError};
 use rayon::prelude::*;
@@ -58,11 +60,21 @@ pub struct Config {
     pub output: Option<OutputKind>,
     /// Longest accepted input line.
     pub max_line: usize,
+    /// Decode the predicted next frame (consecutive file numbering) while the current one is
+    /// tracked; a guess is used only when verified, so results are the same either way.
+    pub prefetch: bool,
 }
 
 impl Default for Config {
     fn default() -> Self {
-        Self { version: Version::V4, multiobject: true, name: "rotrack".into(), output: None, max_line: MAX_LINE }
+        Self {
+            version: Version::V4,
+            multiobject: true,
+            name: "rotrack".into(),
+            output: None,
+            max_line: MAX_LINE,
+            prefetch: true,
+        }
     }
 }
 
@@ -229,12 +241,22 @@ struct Session<F> {
     factory: Arc<F>,
     objects: Vec<Object>,
     pending: Vec<Pending>,
+    /// The guess for the next frame; `None` when prefetching is off.
+    prefetch: Option<Prefetch>,
 }
 
 enum Step {
     Continue,
     Reply(Vec<Message>),
     Quit,
+}
+
+/// How a session ended, and what became of its speculative decodes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Report {
+    pub outcome: Outcome,
+    /// All zero when prefetching is off.
+    pub prefetch: PrefetchStats,
 }
 
 /// Runs one TraX session: sends the hello, then answers messages until `quit`, end of input,
@@ -246,57 +268,82 @@ where
     F: TrackerFactory,
     S: Future<Output = &'static str>,
 {
-    let mut reader = LineReader::new(BufReader::new(reader), config.max_line);
-    let mut writer = LineWriter::new(writer);
-    if let Err(e) = writer.send(&config.hello()).await {
-        return write_failed(e);
-    }
-    let mut session = Session { config, factory, objects: Vec::new(), pending: Vec::new() };
-    tokio::pin!(shutdown);
-    let outcome = loop {
-        let line = tokio::select! {
-            biased;
-            sig = &mut shutdown => {
-                tracing::info!("{sig} received, stopping");
-                let quit = Message::new(MessageType::Quit).prop("trax.reason", format!("server stopped by {sig}"));
-                let _ = writer.send(&quit).await;
-                break Outcome::Interrupted(sig);
-            }
-            line = reader.next_line() => line,
-        };
-        let line = match line {
-            Ok(Some(l)) => l,
-            Ok(None) => break Outcome::Eof,
-            Err(TransportError::Io(e)) => break read_failed(e),
-            Err(e) => break fail(&mut writer, input(e.to_string())).await,
-        };
-        let msg = match parse_line(&line) {
-            Parsed::Message(m) => m,
-            Parsed::Ignored => {
-                tracing::debug!("ignoring line {:?}", String::from_utf8_lossy(&line[..line.len().min(200)]));
-                continue;
-            }
-        };
-        match session.handle(msg).await {
-            Ok(Step::Continue) => {}
-            Ok(Step::Quit) => break Outcome::Quit,
-            Ok(Step::Reply(msgs)) => {
-                let mut gone = None;
-                for m in &msgs {
-                    if let Err(e) = writer.send(m).await {
-                        gone = Some(write_failed(e));
-                        break;
+    run_reporting(reader, writer, factory, config, shutdown).await.outcome
+}
+
+/// [`run`], also reporting the prefetch counts. A guess still in flight at the end is dropped
+/// without waiting for it.
+pub async fn run_reporting<R, W, F, S>(reader: R, writer: W, factory: Arc<F>, config: Config, shutdown: S) -> Report
+where
+    R: AsyncRead + Unpin,
+    W: AsyncWrite + Unpin,
+    F: TrackerFactory,
+    S: Future<Output = &'static str>,
+{
+    let prefetch = config.prefetch.then(Prefetch::new);
+    let mut session = Session { config, factory, objects: Vec::new(), pending: Vec::new(), prefetch };
+    let outcome = session.serve(reader, writer, shutdown).await;
+    Report { outcome, prefetch: session.prefetch.map(|p| p.stats()).unwrap_or_default() }
+}
+
+impl<F: TrackerFactory> Session<F> {
+    async fn serve<R, W, S>(&mut self, reader: R, writer: W, shutdown: S) -> Outcome
+    where
+        R: AsyncRead + Unpin,
+        W: AsyncWrite + Unpin,
+        S: Future<Output = &'static str>,
+    {
+        let mut reader = LineReader::new(BufReader::new(reader), self.config.max_line);
+        let mut writer = LineWriter::new(writer);
+        if let Err(e) = writer.send(&self.config.hello()).await {
+            return write_failed(e);
+        }
+        tokio::pin!(shutdown);
+        let outcome = loop {
+            let line = tokio::select! {
+                biased;
+                sig = &mut shutdown => {
+                    tracing::info!("{sig} received, stopping");
+                    let quit = Message::new(MessageType::Quit).prop("trax.reason", format!("server stopped by {sig}"));
+                    let _ = writer.send(&quit).await;
+                    break Outcome::Interrupted(sig);
+                }
+                line = reader.next_line() => line,
+            };
+            let line = match line {
+                Ok(Some(l)) => l,
+                Ok(None) => break Outcome::Eof,
+                Err(TransportError::Io(e)) => break read_failed(e),
+                Err(e) => break fail(&mut writer, input(e.to_string())).await,
+            };
+            let msg = match parse_line(&line) {
+                Parsed::Message(m) => m,
+                Parsed::Ignored => {
+                    tracing::debug!("ignoring line {:?}", String::from_utf8_lossy(&line[..line.len().min(200)]));
+                    continue;
+                }
+            };
+            match self.handle(msg).await {
+                Ok(Step::Continue) => {}
+                Ok(Step::Quit) => break Outcome::Quit,
+                Ok(Step::Reply(msgs)) => {
+                    let mut gone = None;
+                    for m in &msgs {
+                        if let Err(e) = writer.send(m).await {
+                            gone = Some(write_failed(e));
+                            break;
+                        }
+                    }
+                    if let Some(o) = gone {
+                        break o;
                     }
                 }
-                if let Some(o) = gone {
-                    break o;
-                }
+                Err(f) => break fail(&mut writer, f).await,
             }
-            Err(f) => break fail(&mut writer, f).await,
-        }
-    };
-    let _ = writer.shutdown().await;
-    outcome
+        };
+        let _ = writer.shutdown().await;
+        outcome
+    }
 }
 
 async fn fail<W: AsyncWrite + Unpin>(writer: &mut LineWriter<W>, f: Fail) -> Outcome {
@@ -380,6 +427,9 @@ impl<F: TrackerFactory> Session<F> {
             [] => {
                 self.objects.clear();
                 self.pending.clear();
+                if let Some(p) = &mut self.prefetch {
+                    p.discard();
+                }
                 Ok(())
             }
             [region] => {
@@ -406,11 +456,17 @@ impl<F: TrackerFactory> Session<F> {
     async fn track(&mut self, img: String, new: Vec<Pending>) -> Result<Vec<Message>, Fail> {
         let objects = std::mem::take(&mut self.objects);
         let factory = Arc::clone(&self.factory);
-        let job = tokio::task::spawn_blocking(move || step(objects, new, &*factory, &img));
-        let (objects, estimates) = job.await.map_err(|e| Fail {
+        let mut prefetch = self.prefetch.take();
+        let job = tokio::task::spawn_blocking(move || {
+            let result = step(objects, new, &*factory, &img, prefetch.as_mut());
+            (result, prefetch)
+        });
+        let (result, prefetch) = job.await.map_err(|e| Fail {
             code: exit::TRACKER,
             reason: if e.is_panic() { "the tracker panicked".into() } else { format!("tracking task failed: {e}") },
-        })??;
+        })?;
+        self.prefetch = prefetch;
+        let (objects, estimates) = result?;
         let replies = objects
             .iter()
             .zip(&estimates)
@@ -428,9 +484,23 @@ impl<F: TrackerFactory> Session<F> {
 
 type StepResult = Result<(Vec<Object>, Vec<Estimate>), Fail>;
 
-/// The blocking part of a frame: decode, create, initialise/update.
-fn step<F: TrackerFactory>(mut objects: Vec<Object>, new: Vec<Pending>, factory: &F, img: &str) -> StepResult {
-    let frame: Planar = image::load(img).map_err(|e| input(format!("bad frame: {e}")))?;
+/// The blocking part of a frame: decode (or take the verified guess), start guessing the next
+/// frame, create, initialise/update.
+fn step<F: TrackerFactory>(
+    mut objects: Vec<Object>,
+    new: Vec<Pending>,
+    factory: &F,
+    img: &str,
+    mut prefetch: Option<&mut Prefetch>,
+) -> StepResult {
+    let frame: Planar = match prefetch.as_mut().and_then(|p| p.take(img)) {
+        Some(f) => f,
+        None => image::load(img).map_err(|e| input(format!("bad frame: {e}")))?,
+    };
+    // The guess decodes on its own thread while the trackers below work on this frame.
+    if let (Some(p), Some(next)) = (prefetch, prefetch::predict_next(img)) {
+        p.start(next);
+    }
     let old = objects.len();
     let mut targets = Vec::with_capacity(new.len());
     for p in new {
