@@ -1,0 +1,272 @@
+//! Speculative decoding of the next frame (`Config::prefetch`, `rotrack serve --no-prefetch`):
+//! the replies of the real tracker on synthetic sequences are byte-for-byte those of a session
+//! without prefetching, whatever the client requests (consecutive, skipping, repeating, out of
+//! order, files rewritten, missing or corrupt when guessed); and on consecutive numbering the
+//! guesses are actually used. No check depends on timing.
+
+use rotrack::synth::{FrameFormat, SynthConfig, generate};
+use rotrack::tracking::{self, Params};
+use rotrack::trax::server::{self, Config, Outcome, ParamsFactory, Report, Version};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+
+const FRAMES: usize = 40;
+
+/// A synthetic sequence of `FRAMES` frames in VOT layout; returns the dir and the initial region.
+fn sequence(format: FrameFormat) -> (tempfile::TempDir, String) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let seq = generate(&SynthConfig { frames: FRAMES, format, ..SynthConfig::rotating().resized(160, 120) });
+    seq.write_vot(dir.path()).expect("write frames");
+    let r = seq.truth(0).bounding_rect();
+    (dir, format!("{:.4},{:.4},{:.4},{:.4}", r.x, r.y, r.w, r.h))
+}
+
+/// Frame `t` (1-based) of the sequence in `dir`.
+fn frame_path(dir: &Path, t: usize, format: FrameFormat) -> PathBuf {
+    dir.join(format!("color/{t:08}.{}", format.extension()))
+}
+
+/// What the client sends.
+#[derive(Debug, Clone)]
+enum Req {
+    /// v4 `initialize "<region>"` (no reply) or, in v3, `initialize "<image>" "<region>"` (a reply).
+    Init(Option<String>, String),
+    /// `frame "<image>"` (one reply: one object).
+    Frame(String),
+    /// v4 bare `initialize` (no reply).
+    Reset,
+}
+
+fn quote(s: &str) -> String {
+    s.replace('\\', "\\\\").replace('"', "\\\"")
+}
+
+/// Runs one in-process session with the default preset, calling `before(k)` before sending
+/// request `k` (after the replies to the earlier ones were read); returns every line after the
+/// hello and the report.
+async fn session(
+    prefetch: bool,
+    version: Version,
+    reqs: &[Req],
+    mut before: impl FnMut(usize),
+) -> (Vec<String>, Report) {
+    let factory = Arc::new(ParamsFactory::new(Params::preset("default").expect("preset"), tracking::build));
+    let config = Config { prefetch, version, ..Config::default() };
+    let (client, server_end) = tokio::io::duplex(1 << 16);
+    let (sr, sw) = tokio::io::split(server_end);
+    let h = tokio::spawn(server::run_reporting(sr, sw, factory, config, std::future::pending::<&'static str>()));
+    let (cr, mut cw) = tokio::io::split(client);
+    let mut lines = BufReader::new(cr).lines();
+    // A safety net against a hung session only.
+    let limit = Duration::from_secs(120);
+    let mut next = async || {
+        tokio::time::timeout(limit, lines.next_line()).await.expect("safety timeout").expect("read").unwrap_or_default()
+    };
+    assert!(next().await.starts_with("@@TRAX:hello "));
+    let mut out = Vec::new();
+    for (k, r) in reqs.iter().enumerate() {
+        before(k);
+        let (line, replies) = match r {
+            Req::Init(Some(img), region) => (format!("@@TRAX:initialize \"{}\" \"{region}\"\n", quote(img)), true),
+            Req::Init(None, region) => (format!("@@TRAX:initialize \"{region}\"\n"), false),
+            Req::Frame(img) => (format!("@@TRAX:frame \"{}\"\n", quote(img)), true),
+            Req::Reset => ("@@TRAX:initialize\n".to_string(), false),
+        };
+        cw.write_all(line.as_bytes()).await.expect("send");
+        if replies {
+            out.push(next().await);
+        }
+    }
+    cw.write_all(b"@@TRAX:quit\n").await.expect("send quit");
+    let report = tokio::time::timeout(limit, h).await.expect("session ended").expect("join");
+    assert_eq!(report.outcome, Outcome::Quit, "{out:?}");
+    for l in &out {
+        assert!(l.starts_with("@@TRAX:state "), "{l}");
+    }
+    (out, report)
+}
+
+/// v4 requests: initialise, then the given frames (1-based numbers, `file://` references).
+fn v4_requests(dir: &Path, region: &str, frames: &[usize], format: FrameFormat) -> Vec<Req> {
+    let mut reqs = vec![Req::Init(None, region.to_string())];
+    reqs.extend(frames.iter().map(|&t| Req::Frame(format!("file://{}", frame_path(dir, t, format).display()))));
+    reqs
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn consecutive_frames_give_the_same_replies_and_use_the_guesses() {
+    let (dir, region) = sequence(FrameFormat::Jpg);
+    let all: Vec<usize> = (1..=FRAMES).collect();
+    let reqs = v4_requests(dir.path(), &region, &all, FrameFormat::Jpg);
+    let (off, off_report) = session(false, Version::V4, &reqs, |_| {}).await;
+    let (on, on_report) = session(true, Version::V4, &reqs, |_| {}).await;
+    assert_eq!(off.len(), FRAMES);
+    assert_eq!(on, off);
+    assert_eq!(off_report.prefetch, Default::default(), "nothing is guessed with prefetching off");
+    let s = on_report.prefetch;
+    // Frame 1 has no guess; every later frame was predicted; the guess after the last is dropped.
+    assert_eq!(s.started, FRAMES as u64, "{s}");
+    assert!(s.hits >= FRAMES as u64 - 2, "{s}");
+    assert_eq!(s.wrong, 0, "{s}");
+    // The tracker really depends on the frames (otherwise equal replies would prove nothing).
+    assert!(off.windows(2).any(|w| w[0] != w[1]), "{off:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn version_3_initialize_and_frames_use_the_guesses_too() {
+    let (dir, region) = sequence(FrameFormat::Png);
+    let path = |t| format!("file:{}", frame_path(dir.path(), t, FrameFormat::Png).display());
+    let mut reqs = vec![Req::Init(Some(path(1)), region.clone())];
+    reqs.extend((2..=30).map(|t| Req::Frame(path(t))));
+    // A re-initialisation on a later frame, then consecutive frames again.
+    reqs.push(Req::Init(Some(path(35)), region));
+    reqs.extend((36..=FRAMES).map(|t| Req::Frame(path(t))));
+    let (off, _) = session(false, Version::V3, &reqs, |_| {}).await;
+    let (on, report) = session(true, Version::V3, &reqs, |_| {}).await;
+    assert_eq!(on, off);
+    let s = report.prefetch;
+    assert_eq!(s.wrong, 1, "only the re-initialisation was mispredicted: {s}");
+    assert!(s.hits >= 30 - 1 + 5 - 2, "{s}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn wrong_guesses_never_change_a_reply() {
+    let (dir, region) = sequence(FrameFormat::Jpg);
+    let file = |t| format!("file://{}", frame_path(dir.path(), t, FrameFormat::Jpg).display());
+    let mut reqs = v4_requests(dir.path(), &region, &[1, 2, 3, 5, 9, 8, 8, 7, 10, 11, 11, 12, 30, 13], FrameFormat::Jpg);
+    // The same file under other spellings of its reference: not the predicted string, so a miss.
+    reqs.push(Req::Frame(frame_path(dir.path(), 14, FrameFormat::Jpg).display().to_string()));
+    reqs.push(Req::Frame(format!("file:{}", frame_path(dir.path(), 15, FrameFormat::Jpg).display())));
+    reqs.push(Req::Frame(file(16)));
+    // Reset and a new object mid-sequence, then a frame that is not the one after the last.
+    reqs.extend([Req::Reset, Req::Init(None, region.clone()), Req::Frame(file(17)), Req::Frame(file(18))]);
+    reqs.extend([Req::Reset, Req::Init(None, region), Req::Frame(file(25)), Req::Frame(file(26))]);
+    let (off, _) = session(false, Version::V4, &reqs, |_| {}).await;
+    let (on, report) = session(true, Version::V4, &reqs, |_| {}).await;
+    assert_eq!(on, off);
+    let s = report.prefetch;
+    // Counted by hand from the requests above (string comparisons only, so exact).
+    assert_eq!((s.hits, s.wrong), (6, 12), "{s}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_frame_rewritten_after_it_was_guessed_is_read_again() {
+    let (dir, region) = sequence(FrameFormat::Png);
+    let all: Vec<usize> = (1..=30).collect();
+    let reqs = v4_requests(dir.path(), &region, &all, FrameFormat::Png);
+    let original = session(false, Version::V4, &reqs, |_| {}).await.0;
+    // Request k = 11 is frame 11: after the reply to frame 10 (while frame 11 was being guessed
+    // or already decoded), frame 11 becomes frame 30's picture.
+    let target = frame_path(dir.path(), 11, FrameFormat::Png);
+    let replacement = std::fs::read(frame_path(dir.path(), 30, FrameFormat::Png)).expect("read frame 30");
+    let before_bytes = std::fs::read(&target).expect("read frame 11");
+    let overwrite = |k: usize| {
+        if k == 11 {
+            // Not needed for correctness: gives the guess time to finish reading the old file, so
+            // the stale case is what gets exercised (printed below, not asserted).
+            std::thread::sleep(Duration::from_millis(200));
+            std::fs::write(&target, &replacement).expect("overwrite");
+        }
+    };
+    let (on, report) = session(true, Version::V4, &reqs, overwrite).await;
+    let (off, _) = session(false, Version::V4, &reqs, |_| {}).await;
+    assert_ne!(off, original, "the new content must change the replies, or this test shows nothing");
+    assert_eq!(on, off);
+    eprintln!("rewritten frame: {}", report.prefetch);
+
+    // The worst case: the new content has the same length and modification time as the old one
+    // (both PNGs padded with zeros after their end to the same length).
+    let len = before_bytes.len().max(replacement.len());
+    let (mut old, mut new) = (before_bytes, replacement);
+    old.resize(len, 0);
+    new.resize(len, 0);
+    std::fs::write(&target, &old).expect("write padded old");
+    let baseline = session(false, Version::V4, &reqs, |_| {}).await.0;
+    assert_eq!(baseline, original, "zero padding after the PNG end does not change the decoded frame");
+    let mtime = std::fs::metadata(&target).expect("metadata").modified().expect("mtime");
+    let sneaky = |k: usize| {
+        if k == 11 {
+            std::thread::sleep(Duration::from_millis(200));
+            std::fs::write(&target, &new).expect("overwrite");
+            std::fs::File::options().write(true).open(&target).and_then(|f| f.set_modified(mtime)).expect("mtime");
+        }
+    };
+    let (on, report) = session(true, Version::V4, &reqs, sneaky).await;
+    assert_eq!(on, off, "same length and mtime, other bytes: the stale guess must not be used");
+    eprintln!("rewritten frame, same length and mtime: {}", report.prefetch);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn missing_and_corrupt_guesses_fixed_before_the_request_change_nothing() {
+    let (dir, region) = sequence(FrameFormat::Jpg);
+    let all: Vec<usize> = (1..=30).collect();
+    let reqs = v4_requests(dir.path(), &region, &all, FrameFormat::Jpg);
+    let (off, _) = session(false, Version::V4, &reqs, |_| {}).await;
+    let missing = frame_path(dir.path(), 16, FrameFormat::Jpg);
+    let corrupt = frame_path(dir.path(), 21, FrameFormat::Jpg);
+    let good16 = std::fs::read(&missing).expect("read 16");
+    let good21 = std::fs::read(&corrupt).expect("read 21");
+    std::fs::remove_file(&missing).expect("remove 16");
+    std::fs::write(&corrupt, &good21[..good21.len() / 3]).expect("truncate 21");
+    let fix = |k: usize| {
+        // Request k is frame k: each file is repaired after the reply to the frame before it.
+        if k == 16 {
+            std::thread::sleep(Duration::from_millis(200));
+            std::fs::write(&missing, &good16).expect("create 16");
+        }
+        if k == 21 {
+            std::thread::sleep(Duration::from_millis(200));
+            std::fs::write(&corrupt, &good21).expect("repair 21");
+        }
+    };
+    let (on, report) = session(true, Version::V4, &reqs, fix).await;
+    assert_eq!(on, off);
+    let s = report.prefetch;
+    assert!(s.hits >= 30 - 4, "{s}");
+    assert_eq!(s.hits + s.unusable, 29, "every frame after the first was predicted: {s}");
+    eprintln!("missing/corrupt: {s}");
+}
+
+/// The binary: `--no-prefetch` gives the same output, byte for byte, and the debug log counts the
+/// guesses used.
+#[test]
+fn the_binary_gives_the_same_output_with_and_without_prefetch() {
+    let (dir, region) = sequence(FrameFormat::Jpg);
+    let mut input = format!("@@TRAX:initialize \"{region}\"\n");
+    for t in 1..=FRAMES {
+        input.push_str(&format!("@@TRAX:frame \"file://{}\"\n", frame_path(dir.path(), t, FrameFormat::Jpg).display()));
+    }
+    input.push_str("@@TRAX:quit\n");
+    let run = |extra: &[&str]| {
+        use std::io::Write;
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_rotrack"))
+            .args(["serve", "--log-level", "debug"])
+            .args(extra)
+            .env_remove("TRAX_SOCKET")
+            .env_remove("RUST_LOG")
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("spawn rotrack serve");
+        child.stdin.take().expect("stdin").write_all(input.as_bytes()).expect("write");
+        let out = child.wait_with_output().expect("wait");
+        assert_eq!(out.status.code(), Some(0));
+        (String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+    };
+    let (with, log) = run(&[]);
+    let (without, log_off) = run(&["--no-prefetch"]);
+    assert_eq!(with.lines().filter(|l| l.starts_with("@@TRAX:state ")).count(), FRAMES, "{with}");
+    assert_eq!(with, without);
+    // The last debug line: "session ended: Quit; prefetch: N speculative decodes, H used, ...".
+    let used = |log: &str| {
+        let line = log.lines().find(|l| l.contains("session ended:"))?;
+        line.split(" used").next()?.rsplit(", ").next()?.parse::<u64>().ok()
+    };
+    assert!(used(&log).is_some_and(|n| n >= FRAMES as u64 - 2), "{log}");
+    assert_eq!(used(&log_off), Some(0), "{log_off}");
+    let help = std::process::Command::new(env!("CARGO_BIN_EXE_rotrack")).args(["serve", "--help"]).output().expect("help");
+    assert!(String::from_utf8_lossy(&help.stdout).contains("--no-prefetch"));
+}
