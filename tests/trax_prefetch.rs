@@ -135,7 +135,8 @@ async fn version_3_initialize_and_frames_use_the_guesses_too() {
 async fn wrong_guesses_never_change_a_reply() {
     let (dir, region) = sequence(FrameFormat::Jpg);
     let file = |t| format!("file://{}", frame_path(dir.path(), t, FrameFormat::Jpg).display());
-    let mut reqs = v4_requests(dir.path(), &region, &[1, 2, 3, 5, 9, 8, 8, 7, 10, 11, 11, 12, 30, 13], FrameFormat::Jpg);
+    let mut reqs =
+        v4_requests(dir.path(), &region, &[1, 2, 3, 5, 9, 8, 8, 7, 10, 11, 11, 12, 30, 13], FrameFormat::Jpg);
     // The same file under other spellings of its reference: not the predicted string, so a miss.
     reqs.push(Req::Frame(frame_path(dir.path(), 14, FrameFormat::Jpg).display().to_string()));
     reqs.push(Req::Frame(format!("file:{}", frame_path(dir.path(), 15, FrameFormat::Jpg).display())));
@@ -267,6 +268,7 @@ fn the_binary_gives_the_same_output_with_and_without_prefetch() {
     };
     assert!(used(&log).is_some_and(|n| n >= FRAMES as u64 - 2), "{log}");
     assert_eq!(used(&log_off), Some(0), "{log_off}");
-    let help = std::process::Command::new(env!("CARGO_BIN_EXE_rotrack")).args(["serve", "--help"]).output().expect("help");
+    let help =
+        std::process::Command::new(env!("CARGO_BIN_EXE_rotrack")).args(["serve", "--help"]).output().expect("help");
     assert!(String::from_utf8_lossy(&help.stdout).contains("--no-prefetch"));
 }
