@@ -2,13 +2,16 @@
 //! the replies of the real tracker on synthetic sequences are byte-for-byte those of a session
 //! without prefetching, whatever the client requests (consecutive, skipping, repeating, out of
 //! order, files rewritten, missing or corrupt when guessed); and on consecutive numbering the
-//! guesses are actually used. No check depends on timing.
+//! guesses are actually used; a shutdown with a guess in flight still finishes the reply and exits
+//! 143. No check depends on timing.
 
+use rotrack::geometry::RotatedRect;
+use rotrack::imaging::Planar;
 use rotrack::synth::{FrameFormat, SynthConfig, generate};
-use rotrack::tracking::{self, Params};
-use rotrack::trax::server::{self, Config, Outcome, ParamsFactory, Report, Version};
+use rotrack::tracking::{self, Estimate, Params, TrackError, Tracker};
+use rotrack::trax::server::{self, Config, CreateError, Outcome, ParamsFactory, Report, TrackerFactory, Version};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, mpsc};
 use std::time::Duration;
 use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
 
@@ -271,4 +274,118 @@ fn the_binary_gives_the_same_output_with_and_without_prefetch() {
     let help =
         std::process::Command::new(env!("CARGO_BIN_EXE_rotrack")).args(["serve", "--help"]).output().expect("help");
     assert!(String::from_utf8_lossy(&help.stdout).contains("--no-prefetch"));
+}
+
+/// Reports the initial region; `update` runs a hook first (to hold the frame's work open).
+struct Held {
+    target: RotatedRect,
+    on_update: Option<Box<dyn FnMut() + Send>>,
+}
+
+impl Tracker for Held {
+    fn initialize(&mut self, _frame: &Planar, target: RotatedRect) -> Result<Estimate, TrackError> {
+        self.target = target;
+        Ok(Estimate { region: target, confidence: 0.5, lost: false })
+    }
+    fn update(&mut self, _frame: &Planar) -> Result<Estimate, TrackError> {
+        if let Some(h) = self.on_update.as_mut() {
+            h();
+        }
+        Ok(Estimate { region: self.target, confidence: 0.5, lost: false })
+    }
+}
+
+struct HeldFactory(Mutex<Option<Box<dyn FnMut() + Send>>>);
+
+impl TrackerFactory for HeldFactory {
+    fn create(&self, _props: &[(String, String)]) -> Result<Box<dyn Tracker>, CreateError> {
+        let on_update = self.0.lock().expect("lock").take();
+        Ok(Box::new(Held { target: RotatedRect::default(), on_update }))
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_shutdown_with_a_guess_in_flight_finishes_the_reply_and_stops() {
+    let (dir, _) = sequence(FrameFormat::Jpg);
+    let file = |t| format!("file://{}", frame_path(dir.path(), t, FrameFormat::Jpg).display());
+    let (entered_tx, entered_rx) = mpsc::channel::<()>();
+    let (release_tx, release_rx) = mpsc::channel::<()>();
+    let hook: Box<dyn FnMut() + Send> = Box::new(move || {
+        let _ = entered_tx.send(());
+        let _ = release_rx.recv();
+    });
+    let factory = Arc::new(HeldFactory(Mutex::new(Some(hook))));
+    let (sig_tx, sig_rx) = tokio::sync::oneshot::channel::<()>();
+    let shutdown = async move {
+        let _ = sig_rx.await;
+        "SIGTERM"
+    };
+    let (client, server_end) = tokio::io::duplex(1 << 16);
+    let (sr, sw) = tokio::io::split(server_end);
+    let h = tokio::spawn(server::run_reporting(sr, sw, factory, Config::default(), shutdown));
+    let (cr, mut cw) = tokio::io::split(client);
+    let mut lines = BufReader::new(cr).lines();
+    let limit = Duration::from_secs(60);
+    let mut next = async || {
+        tokio::time::timeout(limit, lines.next_line()).await.expect("safety timeout").expect("read").unwrap_or_default()
+    };
+    next().await;
+    let state = "@@TRAX:state \"1.0000,2.0000,3.0000,4.0000\" \"confidence=0.5000\" ";
+    cw.write_all(format!("@@TRAX:initialize \"1,2,3,4\"\n@@TRAX:frame \"{}\"\n", file(1)).as_bytes())
+        .await
+        .expect("send");
+    assert_eq!(next().await, state);
+    // Frame 2 is the guess made on frame 1; frame 3's guess starts before the tracker is entered.
+    cw.write_all(format!("@@TRAX:frame \"{}\"\n", file(2)).as_bytes()).await.expect("send");
+    tokio::task::spawn_blocking(move || entered_rx.recv()).await.expect("join").expect("update entered");
+    sig_tx.send(()).expect("signal");
+    release_tx.send(()).expect("release");
+    assert_eq!(next().await, state);
+    assert_eq!(next().await, "@@TRAX:quit \"trax.reason=server stopped by SIGTERM\" ");
+    let report = tokio::time::timeout(limit, h).await.expect("session ended").expect("join");
+    assert_eq!(report.outcome.exit_code(), 143);
+    assert_eq!((report.prefetch.started, report.prefetch.hits), (2, 1), "{}", report.prefetch);
+}
+
+#[test]
+fn sigterm_with_a_guess_in_flight_exits_143() {
+    use std::io::{BufRead, Write};
+    let (dir, region) = sequence(FrameFormat::Jpg);
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_rotrack"))
+        .arg("serve")
+        .env_remove("TRAX_SOCKET")
+        .env_remove("RUST_LOG")
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("spawn rotrack serve");
+    let mut stdin = child.stdin.take().expect("stdin");
+    let mut out = std::io::BufReader::new(child.stdout.take().expect("stdout"));
+    let mut line = String::new();
+    out.read_line(&mut line).expect("hello");
+    let frame = frame_path(dir.path(), 1, FrameFormat::Jpg);
+    write!(stdin, "@@TRAX:initialize \"{region}\"\n@@TRAX:frame \"file://{}\"\n", frame.display()).expect("write");
+    line.clear();
+    out.read_line(&mut line).expect("state");
+    assert!(line.starts_with("@@TRAX:state "), "{line}");
+    let killed = std::process::Command::new("kill").arg("-TERM").arg(child.id().to_string()).status().expect("kill");
+    assert!(killed.success());
+    // A safety net only.
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("try_wait") {
+            break s;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("rotrack serve did not exit");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(status.code(), Some(143));
+    line.clear();
+    out.read_line(&mut line).expect("quit");
+    assert!(line.starts_with("@@TRAX:quit \"trax.reason=server stopped by SIGTERM\""), "{line}");
+    drop(stdin);
 }
