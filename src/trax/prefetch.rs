@@ -72,6 +72,11 @@ fn speculate(path: &Path) -> Option<Decoded> {
     Some(Decoded { identity: before, bytes, frame })
 }
 
+/// At most the first 200 characters of `s` (for logs: a memory image argument can be megabytes).
+fn short(s: &str) -> &str {
+    s.char_indices().nth(200).map_or(s, |(i, _)| &s[..i])
+}
+
 /// A speculative decode in flight.
 struct Guess {
     reference: String,
@@ -150,13 +155,13 @@ impl Prefetch {
     /// failed speculative read or decode, or a file that changed since it was read. The guess is
     /// consumed either way.
     pub fn take(&mut self, requested: &str) -> Option<Planar> {
+        let ready = self.is_ready();
         let guess = self.guess.take()?;
         if guess.reference != requested {
             self.stats.wrong += 1;
-            tracing::debug!("prefetch: guessed {:?}, got {:?}", guess.reference, requested);
+            tracing::debug!("prefetch: guessed {:?}, got {:?}", guess.reference, short(requested));
             return None;
         }
-        let ready = guess.handle.is_finished();
         let verified = guess.handle.join().ok().flatten().filter(|d| {
             identity(&guess.path) == Some(d.identity) && std::fs::read(&guess.path).is_ok_and(|b| b == d.bytes)
         });
@@ -229,6 +234,13 @@ mod tests {
         assert_eq!(next("18446744073709551614.jpg").as_deref(), Some("18446744073709551615.jpg"));
         assert_eq!(next("18446744073709551615.jpg"), None);
         assert_eq!(next("99999999999999999999999.jpg"), None);
+    }
+
+    #[test]
+    fn logged_references_are_cut_at_200_characters() {
+        assert_eq!(short("abc"), "abc");
+        let long = "é".repeat(300);
+        assert_eq!(short(&long).chars().count(), 200);
     }
 
     fn png(dir: &Path, name: &str, grey: u8) -> (PathBuf, String) {

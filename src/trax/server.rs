@@ -280,70 +280,59 @@ where
     F: TrackerFactory,
     S: Future<Output = &'static str>,
 {
+    let mut reader = LineReader::new(BufReader::new(reader), config.max_line);
+    let mut writer = LineWriter::new(writer);
+    if let Err(e) = writer.send(&config.hello()).await {
+        return Report { outcome: write_failed(e), prefetch: PrefetchStats::default() };
+    }
     let prefetch = config.prefetch.then(Prefetch::new);
     let mut session = Session { config, factory, objects: Vec::new(), pending: Vec::new(), prefetch };
-    let outcome = session.serve(reader, writer, shutdown).await;
-    Report { outcome, prefetch: session.prefetch.map(|p| p.stats()).unwrap_or_default() }
-}
-
-impl<F: TrackerFactory> Session<F> {
-    async fn serve<R, W, S>(&mut self, reader: R, writer: W, shutdown: S) -> Outcome
-    where
-        R: AsyncRead + Unpin,
-        W: AsyncWrite + Unpin,
-        S: Future<Output = &'static str>,
-    {
-        let mut reader = LineReader::new(BufReader::new(reader), self.config.max_line);
-        let mut writer = LineWriter::new(writer);
-        if let Err(e) = writer.send(&self.config.hello()).await {
-            return write_failed(e);
-        }
-        tokio::pin!(shutdown);
-        let outcome = loop {
-            let line = tokio::select! {
-                biased;
-                sig = &mut shutdown => {
-                    tracing::info!("{sig} received, stopping");
-                    let quit = Message::new(MessageType::Quit).prop("trax.reason", format!("server stopped by {sig}"));
-                    let _ = writer.send(&quit).await;
-                    break Outcome::Interrupted(sig);
-                }
-                line = reader.next_line() => line,
-            };
-            let line = match line {
-                Ok(Some(l)) => l,
-                Ok(None) => break Outcome::Eof,
-                Err(TransportError::Io(e)) => break read_failed(e),
-                Err(e) => break fail(&mut writer, input(e.to_string())).await,
-            };
-            let msg = match parse_line(&line) {
-                Parsed::Message(m) => m,
-                Parsed::Ignored => {
-                    tracing::debug!("ignoring line {:?}", String::from_utf8_lossy(&line[..line.len().min(200)]));
-                    continue;
-                }
-            };
-            match self.handle(msg).await {
-                Ok(Step::Continue) => {}
-                Ok(Step::Quit) => break Outcome::Quit,
-                Ok(Step::Reply(msgs)) => {
-                    let mut gone = None;
-                    for m in &msgs {
-                        if let Err(e) = writer.send(m).await {
-                            gone = Some(write_failed(e));
-                            break;
-                        }
-                    }
-                    if let Some(o) = gone {
-                        break o;
-                    }
-                }
-                Err(f) => break fail(&mut writer, f).await,
+    tokio::pin!(shutdown);
+    let outcome = loop {
+        let line = tokio::select! {
+            biased;
+            sig = &mut shutdown => {
+                tracing::info!("{sig} received, stopping");
+                let quit = Message::new(MessageType::Quit).prop("trax.reason", format!("server stopped by {sig}"));
+                let _ = writer.send(&quit).await;
+                break Outcome::Interrupted(sig);
+            }
+            line = reader.next_line() => line,
+        };
+        let line = match line {
+            Ok(Some(l)) => l,
+            Ok(None) => break Outcome::Eof,
+            Err(TransportError::Io(e)) => break read_failed(e),
+            Err(e) => break fail(&mut writer, input(e.to_string())).await,
+        };
+        let msg = match parse_line(&line) {
+            Parsed::Message(m) => m,
+            Parsed::Ignored => {
+                tracing::debug!("ignoring line {:?}", String::from_utf8_lossy(&line[..line.len().min(200)]));
+                continue;
             }
         };
-        let _ = writer.shutdown().await;
-        outcome
-    }
+        match session.handle(msg).await {
+            Ok(Step::Continue) => {}
+            Ok(Step::Quit) => break Outcome::Quit,
+            Ok(Step::Reply(msgs)) => {
+                let mut gone = None;
+                for m in &msgs {
+                    if let Err(e) = writer.send(m).await {
+                        gone = Some(write_failed(e));
+                        break;
+                    }
+                }
+                if let Some(o) = gone {
+                    break o;
+                }
+            }
+            Err(f) => break fail(&mut writer, f).await,
+        }
+    };
+    let _ = writer.shutdown().await;
+    // Dropping the session detaches a guess still in flight.
+    Report { outcome, prefetch: session.prefetch.map(|p| p.stats()).unwrap_or_default() }
 }
 
 async fn fail<W: AsyncWrite + Unpin>(writer: &mut LineWriter<W>, f: Fail) -> Outcome {
