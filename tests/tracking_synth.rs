@@ -23,6 +23,9 @@ struct GreyHog {
 }
 
 impl FeatureExtractor for GreyHog {
+    fn boxed_clone(&self) -> Box<dyn FeatureExtractor> {
+        Box::new(GreyHog { cell: self.cell })
+    }
     fn channels(&self) -> usize {
         5
     }

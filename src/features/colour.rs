@@ -71,6 +71,10 @@ impl Grey {
 }
 
 impl FeatureExtractor for Grey {
+    fn boxed_clone(&self) -> Box<dyn FeatureExtractor> {
+        Box::new(self.clone())
+    }
+
     fn channels(&self) -> usize {
         1
     }
@@ -132,6 +136,10 @@ impl Lab {
 }
 
 impl FeatureExtractor for Lab {
+    fn boxed_clone(&self) -> Box<dyn FeatureExtractor> {
+        Box::new(self.clone())
+    }
+
     fn channels(&self) -> usize {
         3
     }

@@ -200,6 +200,10 @@ impl Fhog {
 }
 
 impl FeatureExtractor for Fhog {
+    fn boxed_clone(&self) -> Box<dyn FeatureExtractor> {
+        Box::new(self.clone())
+    }
+
     fn channels(&self) -> usize {
         FHOG_CHANNELS
     }

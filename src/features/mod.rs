@@ -19,6 +19,8 @@ pub trait FeatureExtractor: Send {
     /// Extracts the features of `patch` (shape `(C, H, W)`, values `0..=255`, H and W multiples of
     /// the cell size) into `out`, whose shape must be `(channels, H/cell, W/cell)`.
     fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>);
+    /// An independent copy (same configuration, own scratch buffers), for work on another thread.
+    fn boxed_clone(&self) -> Box<dyn FeatureExtractor>;
 }
 
 /// Reallocates `out` when its shape or memory layout is not the standard `dim` layout.
@@ -103,6 +105,10 @@ impl HandCrafted {
 }
 
 impl FeatureExtractor for HandCrafted {
+    fn boxed_clone(&self) -> Box<dyn FeatureExtractor> {
+        Box::new(self.clone())
+    }
+
     fn channels(&self) -> usize {
         self.cfg.channels()
     }

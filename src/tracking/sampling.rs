@@ -62,6 +62,26 @@ impl Sampler {
         }
     }
 
+    /// An independent sampler with the same geometry and a copy of the feature extractor.
+    pub fn duplicate(&self) -> Self {
+        Self {
+            extractor: self.extractor.boxed_clone(),
+            cell: self.cell,
+            gh: self.gh,
+            gw: self.gw,
+            base_scale: self.base_scale,
+            patch: self.patch.clone(),
+            feat: self.feat.clone(),
+            fft: Fft2::new(self.gh, self.gw),
+            real: self.real.clone(),
+        }
+    }
+
+    /// Length of the grid's spectra.
+    pub fn fft_len(&self) -> usize {
+        self.fft.spectrum_len()
+    }
+
     /// Gives the feature extractor back (to re-initialise on another target).
     pub fn into_extractor(self) -> Box<dyn FeatureExtractor> {
         self.extractor

@@ -1,8 +1,13 @@
 //! SiamFC-style base: a fixed exemplar from the first frame cross-correlated (normalised) with the
 //! search features over a scale pyramid, with S, D and the SiamFC variant of R (an exemplar bank
 //! rotated once at initialisation; each frame the nearest angles compete, fused around the best).
+//!
+//! Each scale of the pyramid is a [`Lane`] with its own sampler and buffers; the lanes run in
+//! parallel on rayon's current pool and the fusion after them is sequential, so the result does
+//! not depend on the number of threads (`RAYON_NUM_THREADS=1` is the single-thread mode).
 
 use ndarray::{Array2, Array3, Axis};
+use rayon::prelude::*;
 
 use super::consistency::{
     Displacement, DisplacementParams, blend_angle, fuse_slices, gaussian_weights_into, nearest_angles_into,
@@ -18,7 +23,8 @@ use crate::imaging::Planar;
 
 /// Everything that depends on the target.
 struct State {
-    sampler: Sampler,
+    /// One lane per scale, in scale order.
+    lanes: Vec<Lane>,
     /// Exemplar angles relative to the initial angle.
     bank: Vec<f64>,
     /// Per bank angle, per channel: spectrum of the zero-mean, unit-norm, masked exemplar.
@@ -27,14 +33,6 @@ struct State {
     mask: Vec<C32>,
     /// Cosine window centred at shift 0, row-major.
     window: Vec<f32>,
-    /// Per scale, per channel: search spectra.
-    search: Vec<Vec<Vec<C32>>>,
-    /// Per scale: local energy of the search features under the mask.
-    energy: Vec<Vec<f32>>,
-    real: Vec<f32>,
-    resp: Vec<C32>,
-    /// Response maps, (nearest angle, scale) angle-major.
-    maps: Vec<Vec<f32>>,
     /// Per nearest angle: its scale-fused (or winning-scale) map.
     angle_maps: Vec<Array2<f32>>,
     fused: Array2<f32>,
@@ -44,11 +42,9 @@ struct State {
     scale: f64,
     size: (f64, f64),
     displacement: Option<Displacement>,
-    /// Per-frame scratch, sized at initialisation: scale factors, a copy of the search features,
-    /// fusion weights, the nearest bank angles (and their sort buffer), per-angle winners, the
+    /// Per-frame scratch, sized at initialisation: scale factors, fusion weights, the nearest bank angles (and their sort buffer), per-angle winners, the
     /// candidate order, candidates and their confidences.
     scales: Vec<f64>,
-    feat: Array3<f32>,
     weights: Vec<f64>,
     nearest: Vec<usize>,
     nearest_scratch: Vec<(usize, f64)>,
@@ -56,6 +52,94 @@ struct State {
     order: Vec<usize>,
     candidates: Vec<(Point, f64)>,
     peaks: Vec<f64>,
+}
+
+/// One scale of the search: its sampler (feature extractor, FFT plans) and buffers.
+struct Lane {
+    sampler: Sampler,
+    /// Scale factor relative to the current target scale.
+    factor: f64,
+    /// Copy of the search features (centred per channel).
+    feat: Array3<f32>,
+    /// Per channel: search spectra.
+    search: Vec<Vec<C32>>,
+    /// Local energy of the search features under the exemplar mask.
+    energy: Vec<f32>,
+    real: Vec<f32>,
+    resp: Vec<C32>,
+    /// Per nearest angle: the normalised, windowed response map and its peak value.
+    maps: Vec<Vec<f32>>,
+    peaks: Vec<f64>,
+}
+
+/// What every lane reads in a frame.
+struct Search<'a> {
+    frame: &'a Planar,
+    centre: Point,
+    angle: f64,
+    scale: f64,
+    exemplars: &'a [Vec<Vec<C32>>],
+    nearest: &'a [usize],
+    mask: &'a [C32],
+    window: &'a [f32],
+    window_influence: f32,
+}
+
+impl Lane {
+    fn new(sampler: Sampler, factor: f64, k: usize) -> Self {
+        let (gh, gw) = (sampler.gh, sampler.gw);
+        let n = gh * gw;
+        Self {
+            feat: Array3::zeros((sampler.channels(), gh, gw)),
+            search: sampler.new_spectra(),
+            energy: vec![0.0; n],
+            real: vec![0.0; n],
+            resp: vec![C32::default(); sampler.fft_len()],
+            maps: vec![vec![0.0; n]; k],
+            peaks: vec![0.0; k],
+            sampler,
+            factor,
+        }
+    }
+
+    /// Samples this scale's window, then correlates it with the exemplar of every nearest angle.
+    fn run(&mut self, s: &Search) {
+        let (gh, gw) = (self.sampler.gh, self.sampler.gw);
+        let sampled = self.sampler.features(s.frame, s.centre, s.angle, s.scale * self.factor);
+        if self.feat.dim() == sampled.dim() {
+            self.feat.assign(sampled);
+        } else {
+            self.feat = sampled.clone();
+        }
+        centre_channels(&mut self.feat, None);
+        self.real.iter_mut().for_each(|v| *v = 0.0);
+        for (c, spec) in self.search.iter_mut().enumerate() {
+            let chan = self.feat.index_axis(Axis(0), c);
+            let slice = chan.as_slice().unwrap_or(&[]);
+            self.sampler.fft().forward(slice, spec);
+            for (e, v) in self.real.iter_mut().zip(slice) {
+                *e += v * v;
+            }
+        }
+        let fft = self.sampler.fft();
+        fft.forward(&self.real, &mut self.resp);
+        for (r, m) in self.resp.iter_mut().zip(s.mask) {
+            *r = m.conj() * *r;
+        }
+        fft.inverse(&mut self.resp, &mut self.energy);
+        let wi = s.window_influence;
+        for ((&b, map), peak) in s.nearest.iter().zip(self.maps.iter_mut()).zip(self.peaks.iter_mut()) {
+            self.resp.iter_mut().for_each(|v| *v = C32::default());
+            for (z, x) in s.exemplars[b].iter().zip(&self.search) {
+                add_cross(z, x, &mut self.resp);
+            }
+            self.sampler.response(&mut self.resp, map);
+            for ((v, e), w) in map.iter_mut().zip(&self.energy).zip(s.window) {
+                *v = (1.0 - wi) * (*v / e.max(1e-6).sqrt()) + wi * w;
+            }
+            *peak = find_peak(map, gh, gw).value as f64;
+        }
+    }
 }
 
 /// The SiamFC-style tracker (presets `siamfc*`).
@@ -129,7 +213,10 @@ impl Tracker for SiamTracker {
         }
         let extractor = match (self.extractor.take(), self.state.take()) {
             (Some(e), _) => e,
-            (None, Some(s)) => s.sampler.into_extractor(),
+            (None, Some(s)) => match s.lanes.into_iter().next() {
+                Some(lane) => lane.sampler.into_extractor(),
+                None => return Err(TrackError::Unavailable("no feature extractor".into())),
+            },
             (None, None) => return Err(TrackError::Unavailable("no feature extractor".into())),
         };
         let bank = self.bank();
@@ -184,6 +271,10 @@ impl Tracker for SiamTracker {
         let scales = scale_factors(p.scale.count, p.scale.step);
         let (ns, n_bank) = (scales.len(), bank.len());
         let k = p.rotation.nearest.clamp(1, n_bank);
+        let mid = ns / 2;
+        let mut samplers: Vec<Sampler> = (1..ns).map(|_| sampler.duplicate()).collect();
+        samplers.insert(mid, sampler);
+        let lanes: Vec<Lane> = samplers.into_iter().zip(&scales).map(|(s, &f)| Lane::new(s, f, k)).collect();
         let displacement = p.displacement.enabled.then(|| {
             let mut d = Displacement::new(DisplacementParams {
                 w_angle: p.displacement.w_angle,
@@ -193,11 +284,7 @@ impl Tracker for SiamTracker {
             d
         });
         self.state = Some(State {
-            search: (0..ns).map(|_| sampler.new_spectra()).collect(),
-            energy: vec![vec![0.0; n]; ns],
-            real,
-            resp: mask.clone(),
-            maps: vec![vec![0.0; n]; k * ns],
+            lanes,
             angle_maps: vec![Array2::zeros((gh, gw)); k],
             fused: Array2::zeros((gh, gw)),
             bank,
@@ -210,8 +297,6 @@ impl Tracker for SiamTracker {
             scale: 1.0,
             size: (target.w, target.h),
             displacement,
-            feat: Array3::zeros((sampler.channels(), gh, gw)),
-            sampler,
             weights: Vec::with_capacity(ns.max(k)),
             nearest: Vec::with_capacity(n_bank),
             nearest_scratch: Vec::with_capacity(n_bank),
@@ -230,54 +315,32 @@ impl Tracker for SiamTracker {
         let st = self.state.as_mut().ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
         let scales = &st.scales;
         let (ns, mid) = (scales.len(), scales.len() / 2);
-        let (gh, gw) = (st.sampler.gh, st.sampler.gw);
-        let n = gh * gw;
-        // Search features per scale, their spectra and local energies.
-        for (si, &s) in scales.iter().enumerate() {
-            let feat = &mut st.feat;
-            let sampled = st.sampler.features(frame, st.centre, st.base_angle, st.scale * s);
-            if feat.dim() == sampled.dim() {
-                feat.assign(sampled);
-            } else {
-                *feat = sampled.clone();
-            }
-            centre_channels(feat, None);
-            st.real.iter_mut().for_each(|v| *v = 0.0);
-            for (c, spec) in st.search[si].iter_mut().enumerate() {
-                let chan = feat.index_axis(Axis(0), c);
-                let slice = chan.as_slice().unwrap_or(&[]);
-                st.sampler.fft().forward(slice, spec);
-                for (e, v) in st.real.iter_mut().zip(slice) {
-                    *e += v * v;
-                }
-            }
-            let fft = st.sampler.fft();
-            fft.forward(&st.real, &mut st.resp);
-            for (r, m) in st.resp.iter_mut().zip(&st.mask) {
-                *r = m.conj() * *r;
-            }
-            fft.inverse(&mut st.resp, &mut st.energy[si]);
-        }
+        let n = st.angle_maps.first().map_or(0, |m| m.len());
         let k = p.rotation.nearest.clamp(1, st.bank.len());
         nearest_angles_into(&st.bank, st.angle, k, &mut st.nearest_scratch, &mut st.nearest);
         let nearest = &st.nearest;
-        let wi = p.siamese.window_influence.clamp(0.0, 1.0) as f32;
+        let search = Search {
+            frame,
+            centre: st.centre,
+            angle: st.base_angle,
+            scale: st.scale,
+            exemplars: &st.exemplars,
+            nearest,
+            mask: &st.mask,
+            window: &st.window,
+            window_influence: p.siamese.window_influence.clamp(0.0, 1.0) as f32,
+        };
+        st.lanes.par_iter_mut().for_each(|lane| lane.run(&search));
+        let Some((gh, gw)) = st.lanes.first().map(|l| (l.sampler.gh, l.sampler.gw)) else {
+            return Err(TrackError::Unavailable("no search lane".into()));
+        };
         // Per nearest angle: the winning scale and its penalised score.
         let per_angle = &mut st.per_angle;
         per_angle.clear();
-        for (ni, &b) in nearest.iter().enumerate() {
+        for ni in 0..nearest.len() {
             let mut win = (mid, f64::NEG_INFINITY);
-            for si in 0..ns {
-                st.resp.iter_mut().for_each(|v| *v = C32::default());
-                for (z, x) in st.exemplars[b].iter().zip(&st.search[si]) {
-                    add_cross(z, x, &mut st.resp);
-                }
-                let map = &mut st.maps[ni * ns + si];
-                st.sampler.response(&mut st.resp, map);
-                for ((v, e), w) in map.iter_mut().zip(&st.energy[si]).zip(&st.window) {
-                    *v = (1.0 - wi) * (*v / e.max(1e-6).sqrt()) + wi * w;
-                }
-                let mut score = find_peak(map, gh, gw).value as f64;
+            for (si, lane) in st.lanes.iter().enumerate() {
+                let mut score = lane.peaks[ni];
                 if si != mid {
                     score *= p.scale.penalty;
                 }
@@ -289,9 +352,9 @@ impl Tracker for SiamTracker {
             let slot = &mut st.angle_maps[ni];
             if p.scale.consistency && ns > 1 {
                 gaussian_weights_into(ns, si as f64, p.scale.sigma, &mut st.weights);
-                fuse_slices(st.maps[ni * ns..(ni + 1) * ns].iter().map(|m| &m[..]), &st.weights, slot);
+                fuse_slices(st.lanes.iter().map(|l| &l.maps[ni][..]), &st.weights, slot);
             } else if let Some(dst) = slot.as_slice_mut() {
-                dst.copy_from_slice(&st.maps[ni * ns + si][..n]);
+                dst.copy_from_slice(&st.lanes[si].maps[ni][..n]);
             }
             per_angle.push(win);
         }
@@ -313,7 +376,7 @@ impl Tracker for SiamTracker {
             let conf = psr(map, gh, gw, &peak, super::cf::psr_exclude(gh, gw));
             let (dy, dx) = peak.shift(gh, gw);
             let s = st.scale * scales[per_angle[t].0];
-            let (ox, oy) = st.sampler.to_frame(dy, dx, st.base_angle, s);
+            let (ox, oy) = st.lanes[mid].sampler.to_frame(dy, dx, st.base_angle, s);
             candidates.push((Point::new(st.centre.x + ox, st.centre.y + oy), peak.value as f64));
             peaks.push(conf);
         }

@@ -1,0 +1,34 @@
+//! Thread-count independence: the SiamFC lanes run in parallel on rayon's pool, and every preset
+//! gives bit-identical estimates on a 1-thread pool (the single-thread mode) and a 2-thread pool.
+
+use rotrack::synth::{SynthConfig, generate};
+use rotrack::tracking::{Estimate, Params, build};
+
+/// Every estimate of `preset` over the sequence, run inside a pool of `threads` threads.
+fn estimates(preset: &str, threads: usize) -> Vec<Estimate> {
+    let seq = generate(&SynthConfig::rotating());
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+    pool.install(|| {
+        let mut tracker = build(&Params::preset(preset).expect("preset")).expect("tracker");
+        let mut out = vec![tracker.initialize(&seq.frame(0), seq.truth(0)).expect("initialise")];
+        for t in 1..seq.len().min(40) {
+            out.push(tracker.update(&seq.frame(t)).expect("update"));
+        }
+        out
+    })
+}
+
+#[test]
+fn one_and_two_threads_give_identical_estimates() {
+    for preset in ["default", "siamfc", "siamfc-ds", "siamfc-dsr", "cfnet-dsr"] {
+        let single = estimates(preset, 1);
+        let parallel = estimates(preset, 2);
+        assert_eq!(single.len(), parallel.len());
+        for (t, (a, b)) in single.iter().zip(&parallel).enumerate() {
+            assert_eq!(a, b, "{preset}: frame {t} differs between 1 and 2 threads");
+        }
+        // The sequence moves the target: a tracker stuck at its start would make this test vacuous.
+        let (first, last) = (single[0].region, single[single.len() - 1].region);
+        assert!((first.cx - last.cx).abs() + (first.cy - last.cy).abs() + (first.angle - last.angle).abs() > 1e-3);
+    }
+}
