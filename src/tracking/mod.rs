@@ -2,6 +2,7 @@
 //! bases ([`cf`] CFNet-style, [`siamese`] SiamFC-style) and the D, S, R [`consistency`] pieces.
 
 pub mod cf;
+pub mod colour_model;
 pub mod consistency;
 pub mod nano;
 pub mod params;

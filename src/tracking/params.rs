@@ -243,6 +243,9 @@ pub struct Params {
     /// The learned tracker (`base = nano`); the sections above do not apply to it.
     #[serde(default)]
     pub nano: super::nano::NanoParams,
+    /// Staple-style colour histogram model merged into the template response (off by default).
+    #[serde(default)]
+    pub colour: super::colour_model::ColourParams,
 }
 
 /// Names of the built-in hand-crafted presets (they run in every build).
@@ -409,6 +412,10 @@ mod tests {
         assert_eq!(p.rotation.step_deg, 5.0);
         assert!(!Params::preset("cfnet-ds").unwrap().rotation.enabled);
         assert!(!Params::preset("siamfc").unwrap().displacement.enabled);
+        assert!(p.keys().contains(&"colour.merge".to_string()));
+        p.set("colour.merge", "0.2").unwrap();
+        assert_eq!(p.colour.merge, 0.2);
+        assert!(!p.colour.enabled);
     }
 
     #[test]
