@@ -107,7 +107,9 @@ impl ColourModel {
     /// sample without background pixels updates the foreground histogram only.
     pub fn learn(&mut self, patch: ArrayView3<f32>, target: RotatedRect, rate: f32) {
         let (channels, h, w) = patch.dim();
-        let finite = [target.cx, target.cy, target.w, target.h, target.angle].iter().all(|v| v.is_finite());
+        let finite = [target.cx, target.cy, target.w, target.h, target.angle]
+            .iter()
+            .all(|v| v.is_finite());
         if channels == 0 || h == 0 || w == 0 || !finite || !rate.is_finite() || target.w <= 0.0 || target.h <= 0.0 {
             return;
         }
@@ -152,7 +154,11 @@ impl ColourModel {
         if n_fg == 0 {
             return;
         }
-        let rate = if self.channels != channels || self.fg.len() != len { 1.0 } else { rate.clamp(0.0, 1.0) };
+        let rate = if self.channels != channels || self.fg.len() != len {
+            1.0
+        } else {
+            rate.clamp(0.0, 1.0)
+        };
         if rate >= 1.0 {
             for buf in [&mut self.fg, &mut self.bg] {
                 buf.clear();
@@ -192,7 +198,8 @@ impl ColourModel {
         out.fill(0.0);
         let (channels, h, w) = patch.dim();
         let sized = |v: f64| v.is_finite() && v.round() >= 1.0;
-        if !self.is_trained() || channels != self.channels || h == 0 || w == 0 || gh.checked_mul(gw) != Some(out.len()) {
+        if !self.is_trained() || channels != self.channels || h == 0 || w == 0 || gh.checked_mul(gw) != Some(out.len())
+        {
             return;
         }
         if !sized(box_w) || !sized(box_h) {
@@ -310,7 +317,9 @@ mod tests {
         assert!(!model.is_trained());
         model.learn(first.view(), RotatedRect::new(31.5, 31.5, 12.0, 12.0, 0.0), 1.0);
         assert!(model.is_trained());
-        let moved = patch(n, n, background, fg, |i, j| centred(i + 3 * cell, j.wrapping_sub(2 * cell)));
+        let moved = patch(n, n, background, fg, |i, j| {
+            centred(i + 3 * cell, j.wrapping_sub(2 * cell))
+        });
         let mut out = vec![f32::NAN; g * g];
         model.respond(moved.view(), 12.0, 12.0, cell, g, g, &mut out);
         assert!(in_unit(&out));
@@ -344,7 +353,10 @@ mod tests {
         };
         // Red diamond on green: an axis-aligned foreground box would also take green corners.
         let p = patch(n, n, &GREEN, &RED, inside);
-        let mut model = ColourModel::new(&ColourParams { fg_shrink: 0.0, ..ColourParams::default() });
+        let mut model = ColourModel::new(&ColourParams {
+            fg_shrink: 0.0,
+            ..ColourParams::default()
+        });
         model.learn(p.view(), target, 1.0);
         let map = likelihood_map(&mut model, &p);
         for i in 0..n {
@@ -375,7 +387,11 @@ mod tests {
             // ρ_fg(red) = 1−rate, ρ_bg(red) = rate.
             let red = (1.0 - rate) / (1.0 + lambda);
             assert!((map[[0, 16, 16]] - red).abs() < 1e-5, "{rate}: {}", map[[0, 16, 16]]);
-            assert!((map[[0, 0, 0]] - rate / (1.0 + lambda)).abs() < 1e-5, "{rate}: {}", map[[0, 0, 0]]);
+            assert!(
+                (map[[0, 0, 0]] - rate / (1.0 + lambda)).abs() < 1e-5,
+                "{rate}: {}",
+                map[[0, 0, 0]]
+            );
         }
         // Rate 1 replaces the model.
         let mut model = ColourModel::new(&ColourParams::default());
@@ -407,7 +423,10 @@ mod tests {
             (state >> 8) as f32 / (1u32 << 24) as f32 * 255.0
         };
         let p = Array3::from_shape_fn((3, 48, 40), |_| next());
-        let mut model = ColourModel::new(&ColourParams { bins: 8, ..ColourParams::default() });
+        let mut model = ColourModel::new(&ColourParams {
+            bins: 8,
+            ..ColourParams::default()
+        });
         model.learn(p.view(), RotatedRect::new(19.5, 23.5, 10.0, 14.0, 0.3), 1.0);
         let mut out = vec![f32::NAN; 12 * 10];
         model.respond(p.view(), 10.0, 14.0, 4, 12, 10, &mut out);
@@ -421,12 +440,20 @@ mod tests {
         let good = patch(33, 33, &BLUE, &RED, square);
         let target = RotatedRect::new(16.0, 16.0, 9.0, 9.0, 0.0);
         let mut out = vec![f32::NAN; 64];
-        let mut model = ColourModel::new(&ColourParams { bins: 0, lambda: f64::NAN, ..ColourParams::default() });
+        let mut model = ColourModel::new(&ColourParams {
+            bins: 0,
+            lambda: f64::NAN,
+            ..ColourParams::default()
+        });
         // Untrained: zeros.
         model.respond(good.view(), 9.0, 9.0, 4, 8, 8, &mut out);
         assert!(out.iter().all(|&v| v == 0.0));
         // Nothing to learn from.
-        for empty in [Array3::<f32>::zeros((0, 0, 0)), Array3::zeros((3, 0, 5)), Array3::zeros((0, 8, 8))] {
+        for empty in [
+            Array3::<f32>::zeros((0, 0, 0)),
+            Array3::zeros((3, 0, 5)),
+            Array3::zeros((0, 8, 8)),
+        ] {
             model.learn(empty.view(), target, 1.0);
             model.respond(empty.view(), 9.0, 9.0, 4, 8, 8, &mut out);
         }
@@ -435,7 +462,10 @@ mod tests {
             RotatedRect::new(16.5, 16.5, 0.3, 0.3, 0.0),
             RotatedRect::new(f64::NAN, 16.0, 9.0, 9.0, 0.0),
             RotatedRect::new(-500.0, 16.0, 9.0, 9.0, 0.0),
-            RotatedRect { angle: f64::INFINITY, ..target },
+            RotatedRect {
+                angle: f64::INFINITY,
+                ..target
+            },
         ] {
             model.learn(good.view(), bad, 1.0);
         }
@@ -481,7 +511,10 @@ mod tests {
             [&m.fg, &m.bg, &m.fg_count, &m.bg_count, &m.likelihood]
                 .map(|b| (b.as_ptr() as usize, b.capacity()))
                 .into_iter()
-                .chain([(m.integral.as_ptr() as usize, m.integral.capacity()), (m.row.as_ptr() as usize, m.row.capacity())])
+                .chain([
+                    (m.integral.as_ptr() as usize, m.integral.capacity()),
+                    (m.row.as_ptr() as usize, m.row.capacity()),
+                ])
                 .collect::<Vec<_>>()
         };
         let before = buffers(&model);
