@@ -175,6 +175,10 @@ pub struct RotationParams {
     pub sigma: f64,
     /// Weight of the new angle: `angle = w·winner + (1−w)·previous`.
     pub damping: f64,
+    /// SiamFC: multiplier of an angle map's score per bank step away from the current angle (the
+    /// rotation analogue of `scale.penalty`; 1 = none, as in the paper).
+    #[serde(default = "one")]
+    pub penalty: f64,
     /// CFNet: try the rotations at the current scale only, then the scales at the winning rotation
     /// (5 samples a frame instead of 9; the paper evaluates every pair).
     #[serde(default)]
@@ -191,9 +195,14 @@ impl Default for RotationParams {
             top: 3,
             sigma: 1.27,
             damping: 0.3,
+            penalty: 1.0,
             scales_at_best_only: false,
         }
     }
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// Lost-target detection.
@@ -291,14 +300,21 @@ fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
     p
 }
 
+/// `default`: siamfc-dsr plus a Staple-style colour model merged into its response (see the
+/// README's preset table for the measurements behind each value).
+fn default_preset() -> Params {
+    let mut p = variant(Base::Siamfc, true, true, true);
+    p.colour.enabled = true;
+    p.colour.bins = 16;
+    p.colour.merge = 0.3;
+    p
+}
+
 impl Params {
     /// The parameters of a named preset.
     pub fn preset(name: &str) -> Result<Self, ParamError> {
         match name {
-            // siamfc-dsr: on the 20 real sequences (`rotrack bench`, one pass, VOT overlap) it
-            // scored AUC 0.616 at 128 FPS with decoding, against cfnet-dsr's 0.610 at 27 FPS in the
-            // same run; siamfc-ds scored higher (0.651) but does not estimate rotation.
-            "default" => Ok(variant(Base::Siamfc, true, true, true)),
+            "default" => Ok(default_preset()),
             "siamfc" => Ok(variant(Base::Siamfc, false, false, false)),
             "siamfc-d" => Ok(variant(Base::Siamfc, true, false, false)),
             "siamfc-ds" => Ok(variant(Base::Siamfc, true, true, false)),

@@ -77,6 +77,16 @@ impl Sampler {
         }
     }
 
+    /// The patch sampled last (`channels × gh·cell × gw·cell`).
+    pub fn patch(&self) -> &Planar {
+        &self.patch
+    }
+
+    /// Patch pixels per feature cell.
+    pub fn cell(&self) -> usize {
+        self.cell
+    }
+
     /// Length of the grid's spectra.
     pub fn fft_len(&self) -> usize {
         self.fft.spectrum_len()

@@ -5,10 +5,15 @@
 //! Each scale of the pyramid is a [`Lane`] with its own sampler and buffers; the lanes run in
 //! parallel on rayon's current pool and the fusion after them is sequential, so the result does
 //! not depend on the number of threads (`RAYON_NUM_THREADS=1` is the single-thread mode).
+//!
+//! With `colour.enabled`, a Staple-style colour model ([`ColourModel`]), learnt on the central
+//! search window every confident frame, is merged into every candidate map: the exemplar is
+//! fixed, the colour model adapts.
 
 use ndarray::{Array2, Array3, Axis};
 use rayon::prelude::*;
 
+use super::colour_model::ColourModel;
 use super::consistency::{
     Displacement, DisplacementParams, blend_angle, fuse_slices, gaussian_weights_into, nearest_angles_into,
     pick_candidate,
@@ -36,6 +41,9 @@ struct State {
     /// Per nearest angle: its scale-fused (or winning-scale) map.
     angle_maps: Vec<Array2<f32>>,
     fused: Array2<f32>,
+    /// The colour model and its response on the central window (`colour.enabled`).
+    colour: Option<ColourModel>,
+    colour_map: Vec<f32>,
     centre: Point,
     base_angle: f64,
     angle: f64,
@@ -274,7 +282,24 @@ impl Tracker for SiamTracker {
         let mid = ns / 2;
         let mut samplers: Vec<Sampler> = (1..ns).map(|_| sampler.duplicate()).collect();
         samplers.insert(mid, sampler);
-        let lanes: Vec<Lane> = samplers.into_iter().zip(&scales).map(|(s, &f)| Lane::new(s, f, k)).collect();
+        let mut lanes: Vec<Lane> = samplers.into_iter().zip(&scales).map(|(s, &f)| Lane::new(s, f, k)).collect();
+        let mut colour_map = vec![0.0f32; n];
+        let colour = match (p.colour.enabled, lanes.get_mut(mid)) {
+            (true, Some(lane)) => {
+                let mut model = ColourModel::new(&p.colour);
+                let s = &mut lane.sampler;
+                s.features(frame, centre, target.angle, 1.0);
+                let k = s.cell() as f64 / s.cell_pixels();
+                let (pw, ph) = (s.patch().dim().2, s.patch().dim().1);
+                let (cx, cy) = ((pw as f64 - 1.0) / 2.0, (ph as f64 - 1.0) / 2.0);
+                let (bw, bh) = (target.w * k, target.h * k);
+                model.learn(s.patch().view(), RotatedRect::new(cx, cy, bw, bh, 0.0), 1.0);
+                // Sizes the response buffers now, so that updates allocate nothing.
+                model.respond(s.patch().view(), bw, bh, s.cell(), gh, gw, &mut colour_map);
+                Some(model)
+            }
+            _ => None,
+        };
         let displacement = p.displacement.enabled.then(|| {
             let mut d = Displacement::new(DisplacementParams {
                 w_angle: p.displacement.w_angle,
@@ -287,6 +312,8 @@ impl Tracker for SiamTracker {
             lanes,
             angle_maps: vec![Array2::zeros((gh, gw)); k],
             fused: Array2::zeros((gh, gw)),
+            colour,
+            colour_map,
             bank,
             exemplars,
             mask,
@@ -334,10 +361,12 @@ impl Tracker for SiamTracker {
         let Some((gh, gw)) = st.lanes.first().map(|l| (l.sampler.gh, l.sampler.gw)) else {
             return Err(TrackError::Unavailable("no search lane".into()));
         };
-        // Per nearest angle: the winning scale and its penalised score.
+        // Per nearest angle: the winning scale and its penalised score (scale and angle penalties).
         let per_angle = &mut st.per_angle;
         per_angle.clear();
-        for ni in 0..nearest.len() {
+        let step = p.rotation.step_deg.to_radians().max(1e-9);
+        for (ni, &b) in nearest.iter().enumerate() {
+            let turn = p.rotation.penalty.powf(wrap_angle(st.bank[b] - st.angle).abs() / step);
             let mut win = (mid, f64::NEG_INFINITY);
             for (si, lane) in st.lanes.iter().enumerate() {
                 let mut score = lane.peaks[ni];
@@ -348,6 +377,7 @@ impl Tracker for SiamTracker {
                     win = (si, score);
                 }
             }
+            win.1 *= turn;
             let (si, _) = win;
             let slot = &mut st.angle_maps[ni];
             if p.scale.consistency && ns > 1 {
@@ -358,6 +388,13 @@ impl Tracker for SiamTracker {
             }
             per_angle.push(win);
         }
+        // The colour response on the central window, in the maps' layout.
+        let box_k = st.lanes[mid].sampler.cell() as f64 / st.lanes[mid].sampler.cell_pixels();
+        if let Some(model) = &mut st.colour {
+            let s = &st.lanes[mid].sampler;
+            model.respond(s.patch().view(), st.size.0 * box_k, st.size.1 * box_k, s.cell(), gh, gw, &mut st.colour_map);
+        }
+        let alpha = p.colour.merge.clamp(0.0, 1.0) as f32;
         // R: candidates fused around the top angle maps; the best score per displacement wins.
         let order = &mut st.order;
         order.clear();
@@ -371,6 +408,11 @@ impl Tracker for SiamTracker {
         for &t in order.iter() {
             gaussian_weights_into(nearest.len(), t as f64, p.rotation.sigma, &mut st.weights);
             fuse_slices(st.angle_maps.iter().map(|m| m.as_slice().unwrap_or(&[])), &st.weights, &mut st.fused);
+            if st.colour.is_some() {
+                for (v, c) in st.fused.iter_mut().zip(&st.colour_map) {
+                    *v = (1.0 - alpha) * *v + alpha * c;
+                }
+            }
             let map = st.fused.as_slice().unwrap_or(&[]);
             let peak = find_peak(map, gh, gw);
             let conf = psr(map, gh, gw, &peak, super::cf::psr_exclude(gh, gw));
@@ -394,6 +436,7 @@ impl Tracker for SiamTracker {
             }
             (None, _) => measured,
         };
+        let (old_centre, old_scale) = (st.centre, st.scale);
         st.centre = clamp_to_frame(centre, frame);
         if !lost {
             if st.bank.len() > 1 {
@@ -407,6 +450,18 @@ impl Tracker for SiamTracker {
             let lr = p.scale.learning_rate;
             let win = scales[per_angle[t].0];
             st.scale = (st.scale * ((1.0 - lr) + lr * win)).clamp(p.scale.min, p.scale.max);
+            if let Some(model) = &mut st.colour {
+                // The new estimate in the central window's pixels.
+                let s = &st.lanes[mid].sampler;
+                let (dy, dx) =
+                    s.from_frame(st.centre.x - old_centre.x, st.centre.y - old_centre.y, st.base_angle, old_scale);
+                let (pw, ph) = (s.patch().dim().2, s.patch().dim().1);
+                let cell = s.cell() as f64;
+                let (cx, cy) = ((pw as f64 - 1.0) / 2.0 + dx * cell, (ph as f64 - 1.0) / 2.0 + dy * cell);
+                let k = box_k * st.scale / old_scale;
+                let target = RotatedRect::new(cx, cy, st.size.0 * k, st.size.1 * k, st.angle);
+                model.learn(s.patch().view(), target, p.colour.learning_rate as f32);
+            }
         }
         let region = RotatedRect::new(
             st.centre.x,
