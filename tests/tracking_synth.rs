@@ -157,3 +157,27 @@ fn default_preset_with_hand_crafted_features_follows_rotation_and_scale() {
         assert!(mean >= 0.7, "default on {}: mean IoU {mean}", cfg.name);
     }
 }
+
+#[test]
+fn rotation_penalty_holds_the_angle_back() {
+    // A 2°/frame turn: without a penalty siamfc-dsr follows it; a prohibitive penalty on turning
+    // away from the current angle keeps the estimate near the initial angle.
+    let seq = sequence(&SynthConfig::rotating());
+    let run_with = |penalty: f64| {
+        let mut params = Params::preset("siamfc-dsr").unwrap();
+        params.rotation.penalty = penalty;
+        let mut tracker = build_with(&params, Box::new(GreyHog { cell: 4 })).unwrap();
+        tracker.initialize(&seq[0].0, seq[0].1).unwrap();
+        let mut turned = 0.0f64;
+        for (frame, _) in &seq[1..] {
+            let e = tracker.update(frame).unwrap();
+            turned = turned.max(wrap_angle(e.region.angle - seq[0].1.angle).abs().to_degrees());
+        }
+        turned
+    };
+    let (free, held) = (run_with(1.0), run_with(1e-6));
+    let truth = seq.iter().map(|(_, t)| wrap_angle(t.angle - seq[0].1.angle).abs().to_degrees()).fold(0.0, f64::max);
+    eprintln!("largest turn: truth {truth:.1}°, penalty 1 {free:.1}°, penalty 1e-6 {held:.1}°");
+    assert!(free > 0.7 * truth, "penalty 1 turned {free}° of {truth}°");
+    assert!(held < 0.3 * truth, "penalty 1e-6 still turned {held}° of {truth}°");
+}
