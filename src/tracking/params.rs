@@ -307,6 +307,8 @@ fn default_preset() -> Params {
     p.colour.enabled = true;
     p.colour.bins = 16;
     p.colour.merge = 0.3;
+    p.colour.learning_rate = 0.06;
+    p.rotation.penalty = 0.9;
     p
 }
 
