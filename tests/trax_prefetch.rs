@@ -53,10 +53,15 @@ async fn session(
     prefetch: bool,
     version: Version,
     reqs: &[Req],
-    mut before: impl FnMut(usize),
+    before: impl FnMut(usize),
 ) -> (Vec<String>, Report) {
+    // The synthetic frames are small: guess after every frame.
+    session_with(Config { prefetch, version, prefetch_min_pixels: 0, ..Config::default() }, reqs, before).await
+}
+
+/// [`session`] with an explicit server configuration.
+async fn session_with(config: Config, reqs: &[Req], mut before: impl FnMut(usize)) -> (Vec<String>, Report) {
     let factory = Arc::new(ParamsFactory::new(Params::preset("default").expect("preset"), tracking::build));
-    let config = Config { prefetch, version, ..Config::default() };
     let (client, server_end) = tokio::io::duplex(1 << 16);
     let (sr, sw) = tokio::io::split(server_end);
     let h = tokio::spawn(server::run_reporting(sr, sw, factory, config, std::future::pending::<&'static str>()));
@@ -96,6 +101,19 @@ fn v4_requests(dir: &Path, region: &str, frames: &[usize], format: FrameFormat) 
     let mut reqs = vec![Req::Init(None, region.to_string())];
     reqs.extend(frames.iter().map(|&t| Req::Frame(format!("file://{}", frame_path(dir, t, format).display()))));
     reqs
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn frames_below_the_pixel_threshold_start_no_guess() {
+    let (dir, region) = sequence(FrameFormat::Jpg);
+    let all: Vec<usize> = (1..=10).collect();
+    let reqs = v4_requests(dir.path(), &region, &all, FrameFormat::Jpg);
+    // 160×120 = 19,200 pixels: below the default threshold, at the threshold, above it.
+    for (min_pixels, started) in [(server::DEFAULT_PREFETCH_MIN_PIXELS, 0), (19_200, 10), (19_201, 0)] {
+        let config = Config { prefetch_min_pixels: min_pixels, ..Config::default() };
+        let (_, report) = session_with(config, &reqs, |_| {}).await;
+        assert_eq!(report.prefetch.started, started, "threshold {min_pixels}: {}", report.prefetch);
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -246,7 +264,7 @@ fn the_binary_gives_the_same_output_with_and_without_prefetch() {
     let run = |extra: &[&str]| {
         use std::io::Write;
         let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_rotrack"))
-            .args(["serve", "--log-level", "debug"])
+            .args(["serve", "--log-level", "debug", "--prefetch-min-pixels", "0"])
             .args(extra)
             .env_remove("TRAX_SOCKET")
             .env_remove("RUST_LOG")
@@ -322,7 +340,8 @@ async fn a_shutdown_with_a_guess_in_flight_finishes_the_reply_and_stops() {
     };
     let (client, server_end) = tokio::io::duplex(1 << 16);
     let (sr, sw) = tokio::io::split(server_end);
-    let h = tokio::spawn(server::run_reporting(sr, sw, factory, Config::default(), shutdown));
+    let config = Config { prefetch_min_pixels: 0, ..Config::default() };
+    let h = tokio::spawn(server::run_reporting(sr, sw, factory, config, shutdown));
     let (cr, mut cw) = tokio::io::split(client);
     let mut lines = BufReader::new(cr).lines();
     let limit = Duration::from_secs(60);

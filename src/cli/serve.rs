@@ -39,6 +39,10 @@ pub struct ServeArgs {
     /// and the file is unchanged since it was read, so replies are the same either way.
     #[arg(long)]
     pub no_prefetch: bool,
+    /// Guess only after frames of at least this many pixels (smaller frames decode faster than a
+    /// guess pays off).
+    #[arg(long, default_value_t = server::DEFAULT_PREFETCH_MIN_PIXELS)]
+    pub prefetch_min_pixels: usize,
     /// `trax.name` announced in the hello.
     #[arg(long, default_value = "rotrack")]
     pub name: String,
@@ -88,6 +92,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<i32> {
             OutputArg::Polygon => Some(OutputKind::Polygon),
         },
         prefetch: !args.no_prefetch,
+        prefetch_min_pixels: args.prefetch_min_pixels,
         ..Config::default()
     };
     let retry = RetryPolicy {

@@ -63,7 +63,14 @@ pub struct Config {
     /// Decode the predicted next frame (consecutive file numbering) while the current one is
     /// tracked; a guess is used only when verified, so results are the same either way.
     pub prefetch: bool,
+    /// Frames with fewer pixels than this start no guess: their decode is cheaper than guessing,
+    /// and a guess competes with the trackers for the cores (harness, same run: +25-30% FPS on
+    /// the 3 dev sequences of 0.23-0.92 megapixels, a few percent slower on 0.08-megapixel ones).
+    pub prefetch_min_pixels: usize,
 }
+
+/// Default [`Config::prefetch_min_pixels`]: a 640×360 frame is guessed, a 352×288 one is not.
+pub const DEFAULT_PREFETCH_MIN_PIXELS: usize = 200_000;
 
 impl Default for Config {
     fn default() -> Self {
@@ -74,6 +81,7 @@ impl Default for Config {
             output: None,
             max_line: MAX_LINE,
             prefetch: true,
+            prefetch_min_pixels: DEFAULT_PREFETCH_MIN_PIXELS,
         }
     }
 }
@@ -446,8 +454,9 @@ impl<F: TrackerFactory> Session<F> {
         let objects = std::mem::take(&mut self.objects);
         let factory = Arc::clone(&self.factory);
         let mut prefetch = self.prefetch.take();
+        let min_pixels = self.config.prefetch_min_pixels;
         let job = tokio::task::spawn_blocking(move || {
-            let result = step(objects, new, &*factory, &img, prefetch.as_mut());
+            let result = step(objects, new, &*factory, &img, prefetch.as_mut(), min_pixels);
             (result, prefetch)
         });
         let (result, prefetch) = job.await.map_err(|e| Fail {
@@ -481,13 +490,15 @@ fn step<F: TrackerFactory>(
     factory: &F,
     img: &str,
     mut prefetch: Option<&mut Prefetch>,
+    min_pixels: usize,
 ) -> StepResult {
     let frame: Planar = match prefetch.as_mut().and_then(|p| p.take(img)) {
         Some(f) => f,
         None => image::load(img).map_err(|e| input(format!("bad frame: {e}")))?,
     };
     // The guess decodes on its own thread while the trackers below work on this frame.
-    if let (Some(p), Some(next)) = (prefetch, prefetch::predict_next(img)) {
+    let (_, h, w) = frame.dim();
+    if let (Some(p), Some(next), true) = (prefetch, prefetch::predict_next(img), h * w >= min_pixels) {
         p.start(next);
     }
     let old = objects.len();
