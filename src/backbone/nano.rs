@@ -276,14 +276,28 @@ impl NanoTracker {
         };
         let (mut win_angle, mut win_map) = (0usize, angle_maps[0].windowed.clone());
         if angle_maps.len() > 1 {
+            // Peaks of the rotated templates count `rotation.penalty` times less than the unrotated one.
+            let angle_penalty = |i: usize| {
+                if t.bank_angles[angle_idx[i]].abs() > 1e-9 {
+                    p.rotation.penalty
+                } else {
+                    1.0
+                }
+            };
+            let peaks: Vec<f64> = angle_maps
+                .iter()
+                .enumerate()
+                .map(|(i, m)| argmax(m.windowed.view()).2 as f64 * angle_penalty(i))
+                .collect();
             let mut order: Vec<usize> = (0..angle_maps.len()).collect();
-            order.sort_by(|&a, &b| {
-                argmax(angle_maps[b].windowed.view())
-                    .2
-                    .total_cmp(&argmax(angle_maps[a].windowed.view()).2)
-            });
+            order.sort_by(|&a, &b| peaks[b].total_cmp(&peaks[a]));
             order.truncate(p.rotation.candidates.max(1));
             let views: Vec<ArrayView2<f32>> = angle_maps.iter().map(|m| m.windowed.view()).collect();
+            // Candidate positions in score-map cells: `pick_candidate` floors the displacement at one
+            // unit, so candidates on the previous cell or a neighbour compete on score alone (in
+            // pixels, the one whose grid point happens to sit on the previous centre wins ~16-fold).
+            let cell = STRIDE * crop_to_frame;
+            let cell = if cell.is_finite() && cell > 0.0 { cell } else { 1.0 };
             let mut candidates = Vec::with_capacity(order.len());
             let mut fused_maps = Vec::with_capacity(order.len());
             for &m in &order {
@@ -292,10 +306,12 @@ impl NanoTracker {
                 fuse_maps(&views, &w, &mut fused);
                 let (r, c, v) = argmax(fused.view());
                 let (dx, dy) = cell_offset(r, c);
-                candidates.push((to_frame(dx, dy, crop_to_frame), v as f64));
+                let q = to_frame(dx, dy, crop_to_frame);
+                candidates.push((Point::new(q.x / cell, q.y / cell), v as f64 * angle_penalty(m)));
                 fused_maps.push(fused);
             }
-            let k = pick_candidate(&candidates, t.centre).min(order.len() - 1);
+            let previous = Point::new(t.centre.x / cell, t.centre.y / cell);
+            let k = pick_candidate(&candidates, previous).min(order.len() - 1);
             win_angle = order[k];
             win_map = fused_maps.swap_remove(k);
         }

@@ -62,6 +62,10 @@ pub struct RotationParams {
     pub sigma: f64,
     /// Weight of the winning angle in the damped angle update (authors' code: 0.3).
     pub angle_lr: f64,
+    /// Peak multiplier for every bank angle other than 0 (like [`ScaleParams::penalty`]). The learned
+    /// head scores rotated templates almost alike, so without it noise picks the angle each frame
+    /// and the estimate random-walks (Dog1: past 90° within 100 frames with 1.0).
+    pub penalty: f64,
 }
 
 impl Default for RotationParams {
@@ -74,6 +78,7 @@ impl Default for RotationParams {
             candidates: 3,
             sigma: 1.27,
             angle_lr: 0.3,
+            penalty: 0.97,
         }
     }
 }
