@@ -135,6 +135,19 @@ fn argmax(map: ArrayView2<f32>) -> (usize, usize, f32) {
     best
 }
 
+/// The same box with the angle in `[−45°, 45°]`: a quarter turn more or less swaps `w` and `h`.
+/// The networks were trained on upright images, and a VOT polygon of an axis-aligned box may
+/// start at any corner (angle −90°, 180°, ...), which would show them the scene on its side.
+fn upright(r: RotatedRect) -> RotatedRect {
+    let quarter = std::f64::consts::FRAC_PI_2;
+    let k = (r.angle / quarter).round();
+    if !k.is_finite() {
+        return r;
+    }
+    let (w, h) = if (k as i64) % 2 == 0 { (r.w, r.h) } else { (r.h, r.w) };
+    RotatedRect::new(r.cx, r.cy, w, h, r.angle - k * quarter)
+}
+
 fn backbone_err(e: super::network::BackboneError) -> TrackError {
     TrackError::Unavailable(e.to_string())
 }
@@ -411,7 +424,7 @@ impl Tracker for NanoTracker {
         }
         // Without R the tracker is axis-aligned: start from the bounding box of the region.
         let region = if self.params.rotation.enabled {
-            target
+            upright(target)
         } else {
             RotatedRect::from_rect(&target.bounding_rect())
         };
@@ -481,5 +494,32 @@ impl Tracker for NanoTracker {
         self.target = Some(t);
         self.times.frames += 1;
         result
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn upright_turns_quarter_turned_boxes_back_and_swaps_sides() {
+        let d = std::f64::consts::PI / 180.0;
+        for (angle, w, h, want_angle) in [
+            (-90.0, 20.0, 50.0, 0.0),
+            (90.0, 20.0, 50.0, 0.0),
+            (180.0, 20.0, 50.0, 0.0),
+            (-100.0, 20.0, 50.0, -10.0),
+            (30.0, 20.0, 50.0, 30.0),
+            (60.0, 20.0, 50.0, -30.0),
+        ] {
+            let r = upright(RotatedRect::new(100.0, 80.0, w, h, angle * d));
+            assert!((r.angle - want_angle * d).abs() < 1e-9, "{angle}: got {}", r.angle / d);
+            assert_eq!((r.cx, r.cy), (100.0, 80.0));
+            // Same box: the corner set is unchanged (up to order).
+            let before = RotatedRect::new(100.0, 80.0, w, h, angle * d).corners();
+            for p in r.corners() {
+                assert!(before.iter().any(|q| (q.x - p.x).hypot(q.y - p.y) < 1e-9), "{angle}: corner {p:?}");
+            }
+        }
     }
 }
