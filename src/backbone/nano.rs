@@ -67,6 +67,8 @@ struct Scored {
     windowed: Array2<f32>,
     /// Foreground probability.
     score: Array2<f32>,
+    /// Foreground minus background logit (unlike the probability, not saturated near 1).
+    margin: Array2<f32>,
     /// Scale/aspect penalty.
     penalty: Array2<f32>,
     /// Box per cell in search-crop pixels relative to the crop centre: (dx, dy, w, h).
@@ -187,6 +189,7 @@ impl NanoTracker {
         let mut scored = Scored {
             windowed: Array2::zeros((n, n)),
             score: Array2::zeros((n, n)),
+            margin: Array2::zeros((n, n)),
             penalty: Array2::zeros((n, n)),
             boxes: Array3::zeros((4, n, n)),
         };
@@ -212,6 +215,8 @@ impl NanoTracker {
                 } as f32;
                 let s = if s.is_finite() { s } else { 0.0 };
                 scored.score[[r, c]] = s;
+                let m = out.cls[[1, r, c]] - out.cls[[0, r, c]];
+                scored.margin[[r, c]] = if m.is_finite() { m } else { f32::NEG_INFINITY };
                 scored.penalty[[r, c]] = pen;
                 scored.windowed[[r, c]] = pen * s * (1.0 - wi) + self.hann[[r, c]] * wi;
                 scored.boxes[[0, r, c]] = ((x1 + x2) / 2.0) as f32;
@@ -289,18 +294,22 @@ impl NanoTracker {
         };
         let (mut win_angle, mut win_map) = (0usize, angle_maps[0].windowed.clone());
         if angle_maps.len() > 1 {
-            // Peaks of the rotated templates count `rotation.penalty` times less than the unrotated one.
+            // Angles rank by the logit margin at their windowed peak (the probabilities saturate and
+            // tie), the rotated templates' lowered by `rotation.penalty`.
             let angle_penalty = |i: usize| {
                 if t.bank_angles[angle_idx[i]].abs() > 1e-9 {
                     p.rotation.penalty
                 } else {
-                    1.0
+                    0.0
                 }
             };
             let peaks: Vec<f64> = angle_maps
                 .iter()
                 .enumerate()
-                .map(|(i, m)| argmax(m.windowed.view()).2 as f64 * angle_penalty(i))
+                .map(|(i, m)| {
+                    let (r, c, _) = argmax(m.windowed.view());
+                    m.margin[[r, c]] as f64 - angle_penalty(i)
+                })
                 .collect();
             let mut order: Vec<usize> = (0..angle_maps.len()).collect();
             order.sort_by(|&a, &b| peaks[b].total_cmp(&peaks[a]));
@@ -320,7 +329,7 @@ impl NanoTracker {
                 let (r, c, v) = argmax(fused.view());
                 let (dx, dy) = cell_offset(r, c);
                 let q = to_frame(dx, dy, crop_to_frame);
-                candidates.push((Point::new(q.x / cell, q.y / cell), v as f64 * angle_penalty(m)));
+                candidates.push((Point::new(q.x / cell, q.y / cell), v as f64));
                 fused_maps.push(fused);
             }
             let previous = Point::new(t.centre.x / cell, t.centre.y / cell);

@@ -56,15 +56,17 @@ pub struct RotationParams {
     pub half_bank: usize,
     /// Bank angles evaluated per frame (paper: 5).
     pub per_frame: usize,
-    /// Candidates: Gaussian-averaged maps centred on this many best angle maps (paper: 3).
+    /// Candidates: Gaussian-averaged maps centred on this many best angle maps (paper: 3). With the
+    /// learned head, 1 (the best-ranked angle, no displacement test) measured better: the nearest
+    /// candidate wins the `score / displacement` test whatever its angle, and the angle drifts.
     pub candidates: usize,
     /// Gaussian σ of the angle fusion, in bank-index units (authors' code: 1.27).
     pub sigma: f64,
     /// Weight of the winning angle in the damped angle update (authors' code: 0.3).
     pub angle_lr: f64,
-    /// Peak multiplier for every bank angle other than 0 (like [`ScaleParams::penalty`]). The learned
-    /// head scores rotated templates almost alike, so without it noise picks the angle each frame
-    /// and the estimate random-walks (Dog1: past 90° within 100 frames with 1.0).
+    /// Subtracted from the foreground logit margin of every bank angle other than 0 when the angles
+    /// are ranked. The learned head scores rotated templates almost alike, so without it noise
+    /// picks the angle each frame and the estimate random-walks on upright objects.
     pub penalty: f64,
 }
 
@@ -75,10 +77,10 @@ impl Default for RotationParams {
             step_deg: 10.0,
             half_bank: 2,
             per_frame: 5,
-            candidates: 3,
+            candidates: 1,
             sigma: 1.27,
             angle_lr: 0.3,
-            penalty: 0.97,
+            penalty: 0.5,
         }
     }
 }
