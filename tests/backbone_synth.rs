@@ -53,8 +53,8 @@ fn nano_dsr_follows_a_rotating_target() {
     );
 }
 
-/// Measured 0.790 (nano: 0.650) with tract 0.23.10 on x86-64; the margin absorbs float and
+/// Measured 0.867 (nano: 0.681) with tract 0.23.10 on x86-64; the margin absorbs float and
 /// platform differences, not a weaker tracker.
 const BOUND_DSR: f64 = 0.70;
-/// Measured 12.2° (nano, which never rotates: 41.3°).
+/// Measured 6.7° (nano, which never rotates: 41.3°).
 const BOUND_ANGLE_DEG: f64 = 20.0;

@@ -112,6 +112,21 @@ fn hanning(n: usize) -> Vec<f32> {
         .collect()
 }
 
+/// Offset `(x, y)` of score cell (row `r`, column `c`) from the search-crop centre, in crop pixels:
+/// `((c − 8)·16, (r − 8)·16)`, so cell (8, 8) sits on the centre and the grid runs −128..=112.
+fn grid_point(r: usize, c: usize) -> (f64, f64) {
+    let half = (SCORE_CELLS / 2) as f64;
+    ((c as f64 - half) * STRIDE, (r as f64 - half) * STRIDE)
+}
+
+/// Box `(cx, cy, w, h)` in crop pixels relative to the crop centre from the head's distances
+/// `(l, t, r, b)` at cell (`row`, `col`): corners `(px − l, py − t)` and `(px + r, py + b)`.
+fn decode_cell(row: usize, col: usize, ltrb: [f64; 4]) -> (f64, f64, f64, f64) {
+    let (px, py) = grid_point(row, col);
+    let (x1, y1, x2, y2) = (px - ltrb[0], py - ltrb[1], px + ltrb[2], py + ltrb[3]);
+    ((x1 + x2) / 2.0, (y1 + y2) / 2.0, x2 - x1, y2 - y1)
+}
+
 /// `max(r, 1/r)`.
 fn change(r: f64) -> f64 {
     if r > 0.0 && r.is_finite() {
@@ -196,16 +211,11 @@ impl NanoTracker {
         let target_sz = padded_size(tw, th);
         let target_ratio = tw / th.max(1e-9);
         let (k, wi) = (self.params.penalty_k, self.params.window_influence as f32);
-        let half = (n / 2) as f64;
         for r in 0..n {
             for c in 0..n {
                 let s = 1.0 / (1.0 + (out.cls[[0, r, c]] - out.cls[[1, r, c]]).exp());
-                let (px, py) = ((c as f64 - half) * STRIDE, (r as f64 - half) * STRIDE);
-                let x1 = px - out.loc[[0, r, c]] as f64;
-                let y1 = py - out.loc[[1, r, c]] as f64;
-                let x2 = px + out.loc[[2, r, c]] as f64;
-                let y2 = py + out.loc[[3, r, c]] as f64;
-                let (w, h) = (x2 - x1, y2 - y1);
+                let ltrb = [0, 1, 2, 3].map(|k| out.loc[[k, r, c]] as f64);
+                let (bx, by, w, h) = decode_cell(r, c, ltrb);
                 let sc = change(padded_size(w, h) / target_sz);
                 let rc = change(target_ratio / (w / h));
                 let pen = if (sc * rc).is_finite() {
@@ -219,8 +229,8 @@ impl NanoTracker {
                 scored.margin[[r, c]] = if m.is_finite() { m } else { f32::NEG_INFINITY };
                 scored.penalty[[r, c]] = pen;
                 scored.windowed[[r, c]] = pen * s * (1.0 - wi) + self.hann[[r, c]] * wi;
-                scored.boxes[[0, r, c]] = ((x1 + x2) / 2.0) as f32;
-                scored.boxes[[1, r, c]] = ((y1 + y2) / 2.0) as f32;
+                scored.boxes[[0, r, c]] = bx as f32;
+                scored.boxes[[1, r, c]] = by as f32;
                 scored.boxes[[2, r, c]] = w as f32;
                 scored.boxes[[3, r, c]] = h as f32;
             }
@@ -288,10 +298,6 @@ impl NanoTracker {
             let (u, v) = (dx * scale, dy * scale);
             Point::new(t.centre.x + ca * u - sa * v, t.centre.y + sa * u + ca * v)
         };
-        let cell_offset = |r: usize, c: usize| {
-            let half = (SCORE_CELLS / 2) as f64;
-            ((c as f64 - half) * STRIDE, (r as f64 - half) * STRIDE)
-        };
         let (mut win_angle, mut win_map) = (0usize, angle_maps[0].windowed.clone());
         if angle_maps.len() > 1 {
             // Angles rank by the logit margin at their windowed peak (the probabilities saturate and
@@ -327,7 +333,7 @@ impl NanoTracker {
                 let mut fused = Array2::zeros((SCORE_CELLS, SCORE_CELLS));
                 fuse_maps(&views, &w, &mut fused);
                 let (r, c, v) = argmax(fused.view());
-                let (dx, dy) = cell_offset(r, c);
+                let (dx, dy) = grid_point(r, c);
                 let q = to_frame(dx, dy, crop_to_frame);
                 candidates.push((Point::new(q.x / cell, q.y / cell), v as f64));
                 fused_maps.push(fused);
@@ -509,6 +515,16 @@ impl Tracker for NanoTracker {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn grid_and_box_decoding_follow_the_centre_offset_convention() {
+        assert_eq!(grid_point(8, 8), (0.0, 0.0));
+        assert_eq!(grid_point(0, 0), (-128.0, -128.0));
+        assert_eq!(grid_point(15, 15), (112.0, 112.0));
+        // Row 2, column 10: grid point (32, −96); l, t, r, b = 10, 20, 30, 40 give corners
+        // (22, −116) and (62, −56).
+        assert_eq!(decode_cell(2, 10, [10.0, 20.0, 30.0, 40.0]), (42.0, -86.0, 40.0, 60.0));
+    }
 
     #[test]
     fn upright_turns_quarter_turned_boxes_back_and_swaps_sides() {

@@ -131,10 +131,11 @@ impl Default for NanoParams {
 }
 
 /// The named parameter sets: `nano` (plain NanoTrack v2) and its D, S, R combinations
-/// (`nano-d`, `nano-ds`, `nano-r`, `nano-dr`, `nano-dsr`). Measured (tests/backbone_devset.rs, bag, traffic, Bird2, book,
-/// MotorRolling, 820 frames, one pass): `nano` mean IoU 0.600 with 76 zero-overlap frames,
-/// `nano-d` 0.600 / 70, `nano-ds` 0.599 / 83, `nano-r` 0.517 / 97, `nano-dsr` 0.582 / 14 (far fewer losses; rotated boxes lose overlap
-/// against the axis-aligned ground truth of OTB-style sequences).
+/// (`nano-d`, `nano-ds`, `nano-r`, `nano-dr`, `nano-dsr`). Measured with the side-by-side harness
+/// (`../shared/bench`, OPE success AUC, Dog1, Couple, bicycle, Crossing, car_vot2014, 2133 frames):
+/// `nano` 0.783, `nano-d` 0.776, `nano-ds` 0.777, `nano-r` 0.748, `nano-dsr` 0.741 (OpenCV's
+/// TrackerNano on the same networks: 0.796). R follows rotation (synthetic rotating sequence:
+/// angle error 6.7°) but costs a little on upright OTB-style targets.
 pub fn preset(name: &str) -> Option<NanoParams> {
     let plain = NanoParams::default();
     let d = Some(DisplacementParams::default());
