@@ -543,7 +543,10 @@ mod tests {
             // Same box: the corner set is unchanged (up to order).
             let before = RotatedRect::new(100.0, 80.0, w, h, angle * d).corners();
             for p in r.corners() {
-                assert!(before.iter().any(|q| (q.x - p.x).hypot(q.y - p.y) < 1e-9), "{angle}: corner {p:?}");
+                assert!(
+                    before.iter().any(|q| (q.x - p.x).hypot(q.y - p.y) < 1e-9),
+                    "{angle}: corner {p:?}"
+                );
             }
         }
     }
