@@ -67,6 +67,8 @@ struct Scored {
     windowed: Array2<f32>,
     /// Foreground probability.
     score: Array2<f32>,
+    /// Foreground minus background logit (unlike the probability, not saturated near 1).
+    margin: Array2<f32>,
     /// Scale/aspect penalty.
     penalty: Array2<f32>,
     /// Box per cell in search-crop pixels relative to the crop centre: (dx, dy, w, h).
@@ -110,6 +112,21 @@ fn hanning(n: usize) -> Vec<f32> {
         .collect()
 }
 
+/// Offset `(x, y)` of score cell (row `r`, column `c`) from the search-crop centre, in crop pixels:
+/// `((c − 8)·16, (r − 8)·16)`, so cell (8, 8) sits on the centre and the grid runs −128..=112.
+fn grid_point(r: usize, c: usize) -> (f64, f64) {
+    let half = (SCORE_CELLS / 2) as f64;
+    ((c as f64 - half) * STRIDE, (r as f64 - half) * STRIDE)
+}
+
+/// Box `(cx, cy, w, h)` in crop pixels relative to the crop centre from the head's distances
+/// `(l, t, r, b)` at cell (`row`, `col`): corners `(px − l, py − t)` and `(px + r, py + b)`.
+fn decode_cell(row: usize, col: usize, ltrb: [f64; 4]) -> (f64, f64, f64, f64) {
+    let (px, py) = grid_point(row, col);
+    let (x1, y1, x2, y2) = (px - ltrb[0], py - ltrb[1], px + ltrb[2], py + ltrb[3]);
+    ((x1 + x2) / 2.0, (y1 + y2) / 2.0, x2 - x1, y2 - y1)
+}
+
 /// `max(r, 1/r)`.
 fn change(r: f64) -> f64 {
     if r > 0.0 && r.is_finite() {
@@ -133,6 +150,19 @@ fn argmax(map: ArrayView2<f32>) -> (usize, usize, f32) {
         }
     }
     best
+}
+
+/// The same box with the angle in `[−45°, 45°]`: a quarter turn more or less swaps `w` and `h`.
+/// The networks were trained on upright images, and a VOT polygon of an axis-aligned box may
+/// start at any corner (angle −90°, 180°, ...), which would show them the scene on its side.
+fn upright(r: RotatedRect) -> RotatedRect {
+    let quarter = std::f64::consts::FRAC_PI_2;
+    let k = (r.angle / quarter).round();
+    if !k.is_finite() {
+        return r;
+    }
+    let (w, h) = if (k as i64) % 2 == 0 { (r.w, r.h) } else { (r.h, r.w) };
+    RotatedRect::new(r.cx, r.cy, w, h, r.angle - k * quarter)
 }
 
 fn backbone_err(e: super::network::BackboneError) -> TrackError {
@@ -174,22 +204,18 @@ impl NanoTracker {
         let mut scored = Scored {
             windowed: Array2::zeros((n, n)),
             score: Array2::zeros((n, n)),
+            margin: Array2::zeros((n, n)),
             penalty: Array2::zeros((n, n)),
             boxes: Array3::zeros((4, n, n)),
         };
         let target_sz = padded_size(tw, th);
         let target_ratio = tw / th.max(1e-9);
         let (k, wi) = (self.params.penalty_k, self.params.window_influence as f32);
-        let half = (n / 2) as f64;
         for r in 0..n {
             for c in 0..n {
                 let s = 1.0 / (1.0 + (out.cls[[0, r, c]] - out.cls[[1, r, c]]).exp());
-                let (px, py) = ((c as f64 - half) * STRIDE, (r as f64 - half) * STRIDE);
-                let x1 = px - out.loc[[0, r, c]] as f64;
-                let y1 = py - out.loc[[1, r, c]] as f64;
-                let x2 = px + out.loc[[2, r, c]] as f64;
-                let y2 = py + out.loc[[3, r, c]] as f64;
-                let (w, h) = (x2 - x1, y2 - y1);
+                let ltrb = [0, 1, 2, 3].map(|k| out.loc[[k, r, c]] as f64);
+                let (bx, by, w, h) = decode_cell(r, c, ltrb);
                 let sc = change(padded_size(w, h) / target_sz);
                 let rc = change(target_ratio / (w / h));
                 let pen = if (sc * rc).is_finite() {
@@ -199,10 +225,12 @@ impl NanoTracker {
                 } as f32;
                 let s = if s.is_finite() { s } else { 0.0 };
                 scored.score[[r, c]] = s;
+                let m = out.cls[[1, r, c]] - out.cls[[0, r, c]];
+                scored.margin[[r, c]] = if m.is_finite() { m } else { f32::NEG_INFINITY };
                 scored.penalty[[r, c]] = pen;
                 scored.windowed[[r, c]] = pen * s * (1.0 - wi) + self.hann[[r, c]] * wi;
-                scored.boxes[[0, r, c]] = ((x1 + x2) / 2.0) as f32;
-                scored.boxes[[1, r, c]] = ((y1 + y2) / 2.0) as f32;
+                scored.boxes[[0, r, c]] = bx as f32;
+                scored.boxes[[1, r, c]] = by as f32;
                 scored.boxes[[2, r, c]] = w as f32;
                 scored.boxes[[3, r, c]] = h as f32;
             }
@@ -270,20 +298,34 @@ impl NanoTracker {
             let (u, v) = (dx * scale, dy * scale);
             Point::new(t.centre.x + ca * u - sa * v, t.centre.y + sa * u + ca * v)
         };
-        let cell_offset = |r: usize, c: usize| {
-            let half = (SCORE_CELLS / 2) as f64;
-            ((c as f64 - half) * STRIDE, (r as f64 - half) * STRIDE)
-        };
         let (mut win_angle, mut win_map) = (0usize, angle_maps[0].windowed.clone());
         if angle_maps.len() > 1 {
+            // Angles rank by the logit margin at their windowed peak (the probabilities saturate and
+            // tie), the rotated templates' lowered by `rotation.penalty`.
+            let angle_penalty = |i: usize| {
+                if t.bank_angles[angle_idx[i]].abs() > 1e-9 {
+                    p.rotation.penalty
+                } else {
+                    0.0
+                }
+            };
+            let peaks: Vec<f64> = angle_maps
+                .iter()
+                .enumerate()
+                .map(|(i, m)| {
+                    let (r, c, _) = argmax(m.windowed.view());
+                    m.margin[[r, c]] as f64 - angle_penalty(i)
+                })
+                .collect();
             let mut order: Vec<usize> = (0..angle_maps.len()).collect();
-            order.sort_by(|&a, &b| {
-                argmax(angle_maps[b].windowed.view())
-                    .2
-                    .total_cmp(&argmax(angle_maps[a].windowed.view()).2)
-            });
+            order.sort_by(|&a, &b| peaks[b].total_cmp(&peaks[a]));
             order.truncate(p.rotation.candidates.max(1));
             let views: Vec<ArrayView2<f32>> = angle_maps.iter().map(|m| m.windowed.view()).collect();
+            // Candidate positions in score-map cells: `pick_candidate` floors the displacement at one
+            // unit, so candidates on the previous cell or a neighbour compete on score alone (in
+            // pixels, the one whose grid point happens to sit on the previous centre wins ~16-fold).
+            let cell = STRIDE * crop_to_frame;
+            let cell = if cell.is_finite() && cell > 0.0 { cell } else { 1.0 };
             let mut candidates = Vec::with_capacity(order.len());
             let mut fused_maps = Vec::with_capacity(order.len());
             for &m in &order {
@@ -291,11 +333,13 @@ impl NanoTracker {
                 let mut fused = Array2::zeros((SCORE_CELLS, SCORE_CELLS));
                 fuse_maps(&views, &w, &mut fused);
                 let (r, c, v) = argmax(fused.view());
-                let (dx, dy) = cell_offset(r, c);
-                candidates.push((to_frame(dx, dy, crop_to_frame), v as f64));
+                let (dx, dy) = grid_point(r, c);
+                let q = to_frame(dx, dy, crop_to_frame);
+                candidates.push((Point::new(q.x / cell, q.y / cell), v as f64));
                 fused_maps.push(fused);
             }
-            let k = pick_candidate(&candidates, t.centre).min(order.len() - 1);
+            let previous = Point::new(t.centre.x / cell, t.centre.y / cell);
+            let k = pick_candidate(&candidates, previous).min(order.len() - 1);
             win_angle = order[k];
             win_map = fused_maps.swap_remove(k);
         }
@@ -395,7 +439,7 @@ impl Tracker for NanoTracker {
         }
         // Without R the tracker is axis-aligned: start from the bounding box of the region.
         let region = if self.params.rotation.enabled {
-            target
+            upright(target)
         } else {
             RotatedRect::from_rect(&target.bounding_rect())
         };
@@ -465,5 +509,45 @@ impl Tracker for NanoTracker {
         self.target = Some(t);
         self.times.frames += 1;
         result
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_and_box_decoding_follow_the_centre_offset_convention() {
+        assert_eq!(grid_point(8, 8), (0.0, 0.0));
+        assert_eq!(grid_point(0, 0), (-128.0, -128.0));
+        assert_eq!(grid_point(15, 15), (112.0, 112.0));
+        // Row 2, column 10: grid point (32, −96); l, t, r, b = 10, 20, 30, 40 give corners
+        // (22, −116) and (62, −56).
+        assert_eq!(decode_cell(2, 10, [10.0, 20.0, 30.0, 40.0]), (42.0, -86.0, 40.0, 60.0));
+    }
+
+    #[test]
+    fn upright_turns_quarter_turned_boxes_back_and_swaps_sides() {
+        let d = std::f64::consts::PI / 180.0;
+        for (angle, w, h, want_angle) in [
+            (-90.0, 20.0, 50.0, 0.0),
+            (90.0, 20.0, 50.0, 0.0),
+            (180.0, 20.0, 50.0, 0.0),
+            (-100.0, 20.0, 50.0, -10.0),
+            (30.0, 20.0, 50.0, 30.0),
+            (60.0, 20.0, 50.0, -30.0),
+        ] {
+            let r = upright(RotatedRect::new(100.0, 80.0, w, h, angle * d));
+            assert!((r.angle - want_angle * d).abs() < 1e-9, "{angle}: got {}", r.angle / d);
+            assert_eq!((r.cx, r.cy), (100.0, 80.0));
+            // Same box: the corner set is unchanged (up to order).
+            let before = RotatedRect::new(100.0, 80.0, w, h, angle * d).corners();
+            for p in r.corners() {
+                assert!(
+                    before.iter().any(|q| (q.x - p.x).hypot(q.y - p.y) < 1e-9),
+                    "{angle}: corner {p:?}"
+                );
+            }
+        }
     }
 }

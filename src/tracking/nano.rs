@@ -56,12 +56,18 @@ pub struct RotationParams {
     pub half_bank: usize,
     /// Bank angles evaluated per frame (paper: 5).
     pub per_frame: usize,
-    /// Candidates: Gaussian-averaged maps centred on this many best angle maps (paper: 3).
+    /// Candidates: Gaussian-averaged maps centred on this many best angle maps (paper: 3). With the
+    /// learned head, 1 (the best-ranked angle, no displacement test) measured better: the nearest
+    /// candidate wins the `score / displacement` test whatever its angle, and the angle drifts.
     pub candidates: usize,
     /// Gaussian σ of the angle fusion, in bank-index units (authors' code: 1.27).
     pub sigma: f64,
     /// Weight of the winning angle in the damped angle update (authors' code: 0.3).
     pub angle_lr: f64,
+    /// Subtracted from the foreground logit margin of every bank angle other than 0 when the angles
+    /// are ranked. The learned head scores rotated templates almost alike, so without it noise
+    /// picks the angle each frame and the estimate random-walks on upright objects.
+    pub penalty: f64,
 }
 
 impl Default for RotationParams {
@@ -71,9 +77,10 @@ impl Default for RotationParams {
             step_deg: 10.0,
             half_bank: 2,
             per_frame: 5,
-            candidates: 3,
+            candidates: 1,
             sigma: 1.27,
             angle_lr: 0.3,
+            penalty: 0.5,
         }
     }
 }
@@ -124,10 +131,11 @@ impl Default for NanoParams {
 }
 
 /// The named parameter sets: `nano` (plain NanoTrack v2) and its D, S, R combinations
-/// (`nano-d`, `nano-ds`, `nano-r`, `nano-dr`, `nano-dsr`). Measured (tests/backbone_devset.rs, bag, traffic, Bird2, book,
-/// MotorRolling, 820 frames, one pass): `nano` mean IoU 0.600 with 76 zero-overlap frames,
-/// `nano-d` 0.600 / 70, `nano-ds` 0.599 / 83, `nano-r` 0.517 / 97, `nano-dsr` 0.582 / 14 (far fewer losses; rotated boxes lose overlap
-/// against the axis-aligned ground truth of OTB-style sequences).
+/// (`nano-d`, `nano-ds`, `nano-r`, `nano-dr`, `nano-dsr`). Measured with the side-by-side harness
+/// (`../shared/bench`, OPE success AUC, Dog1, Couple, bicycle, Crossing, car_vot2014, 2133 frames):
+/// `nano` 0.783, `nano-d` 0.776, `nano-ds` 0.777, `nano-r` 0.748, `nano-dsr` 0.741 (OpenCV's
+/// TrackerNano on the same networks: 0.796). R follows rotation (synthetic rotating sequence:
+/// angle error 6.7°) but costs a little on upright OTB-style targets.
 pub fn preset(name: &str) -> Option<NanoParams> {
     let plain = NanoParams::default();
     let d = Some(DisplacementParams::default());
