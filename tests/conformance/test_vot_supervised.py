@@ -4,7 +4,7 @@ TraX trackers (trax-and-vot.md §2.6). Run with the 0.7.4 venv's interpreter (.c
 On the offline workspace (scripts/vot_dataset.py, box_a + rot_b, 30 frames each, re-initialisation 5
 frames after a failure) the echo tracker scores accuracy 0.0022 with 2 failures per sequence (4 in all)
 and the ground truth 1.0 with none; test_reference_trackers_calibrate_supervised checks that when
-../shared is present. The default preset (siamfc-dsr settings) measured accuracy 0.897 with no failure (2026-12-13; the earlier cfnet-dsr default 0.752); it must
+../shared is present. The default preset (siamfc-dsr + colour model) measured accuracy 0.893 with no failure (2026-12-13; siamfc-dsr 0.897, the earlier cfnet-dsr default 0.752); it must
 keep accuracy above ROTRACK_MIN_SUP_ACCURACY (default 0.5) and fail at most ROTRACK_MAX_FAILURES
 (default 1) times over both sequences.
 """

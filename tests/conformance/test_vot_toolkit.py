@@ -7,7 +7,7 @@ reads the log text and the result files (trax-and-vot.md §2.4-2.5).
 Accuracy bound of the unsupervised experiment on the offline workspace (scripts/vot_dataset.py, 2 x 30
 frames): an echo tracker that repeats the initial region scores 0.0915 and the ground truth 1.0 on this
 data (test_reference_trackers_calibrate_the_workspace checks both when ../shared is present).
-The default preset (siamfc-dsr settings, FHOG) measured 0.900 on 2026-12-13 (the earlier cfnet-dsr default 0.798); ROTRACK_MIN_ACCURACY (default 0.5, a
+The default preset (siamfc-dsr + colour model) measured 0.897 on 2026-12-13 (siamfc-dsr 0.900, the earlier cfnet-dsr default 0.798); ROTRACK_MIN_ACCURACY (default 0.5, a
 wide margin below that and far above the echo score) is the bound it must exceed.
 """
 import configparser
