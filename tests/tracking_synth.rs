@@ -18,14 +18,12 @@ fn sequence(cfg: &SynthConfig) -> Vec<(Planar, RotatedRect)> {
 }
 
 /// Test-only features: per cell the mean grey and four unsigned gradient-orientation bins.
+#[derive(Clone)]
 struct GreyHog {
     cell: usize,
 }
 
 impl FeatureExtractor for GreyHog {
-    fn boxed_clone(&self) -> Box<dyn FeatureExtractor> {
-        Box::new(GreyHog { cell: self.cell })
-    }
     fn channels(&self) -> usize {
         5
     }

@@ -71,10 +71,6 @@ impl Grey {
 }
 
 impl FeatureExtractor for Grey {
-    fn boxed_clone(&self) -> Box<dyn FeatureExtractor> {
-        Box::new(self.clone())
-    }
-
     fn channels(&self) -> usize {
         1
     }
@@ -136,10 +132,6 @@ impl Lab {
 }
 
 impl FeatureExtractor for Lab {
-    fn boxed_clone(&self) -> Box<dyn FeatureExtractor> {
-        Box::new(self.clone())
-    }
-
     fn channels(&self) -> usize {
         3
     }

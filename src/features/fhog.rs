@@ -200,10 +200,6 @@ impl Fhog {
 }
 
 impl FeatureExtractor for Fhog {
-    fn boxed_clone(&self) -> Box<dyn FeatureExtractor> {
-        Box::new(self.clone())
-    }
-
     fn channels(&self) -> usize {
         FHOG_CHANNELS
     }

@@ -11,7 +11,7 @@ pub mod fhog;
 use ndarray::{Array3, ArrayView3};
 
 /// Turns a planar image patch into a `channels × (H/cell) × (W/cell)` feature map.
-pub trait FeatureExtractor: Send {
+pub trait FeatureExtractor: Send + CloneExtractor {
     /// Number of feature channels produced.
     fn channels(&self) -> usize;
     /// Patch pixels per feature cell along each axis.
@@ -19,8 +19,18 @@ pub trait FeatureExtractor: Send {
     /// Extracts the features of `patch` (shape `(C, H, W)`, values `0..=255`, H and W multiples of
     /// the cell size) into `out`, whose shape must be `(channels, H/cell, W/cell)`.
     fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>);
-    /// An independent copy (same configuration, own scratch buffers), for work on another thread.
+}
+
+/// Copies of an extractor behind a `Box`, for work on another thread; every `Clone` extractor has it.
+pub trait CloneExtractor {
+    /// An independent copy (same configuration, own scratch buffers).
     fn boxed_clone(&self) -> Box<dyn FeatureExtractor>;
+}
+
+impl<T: FeatureExtractor + Clone + 'static> CloneExtractor for T {
+    fn boxed_clone(&self) -> Box<dyn FeatureExtractor> {
+        Box::new(self.clone())
+    }
 }
 
 /// Reallocates `out` when its shape or memory layout is not the standard `dim` layout.
@@ -105,10 +115,6 @@ impl HandCrafted {
 }
 
 impl FeatureExtractor for HandCrafted {
-    fn boxed_clone(&self) -> Box<dyn FeatureExtractor> {
-        Box::new(self.clone())
-    }
-
     fn channels(&self) -> usize {
         self.cfg.channels()
     }

@@ -266,7 +266,7 @@ impl Tracker for SiamTracker {
             }
             exemplars.push(spectra);
         }
-        let mut mask = vec![C32::default(); sampler.fft().spectrum_len()];
+        let mut mask = vec![C32::default(); sampler.fft_len()];
         sampler.fft().forward(&mask_real, &mut mask);
         // Cosine window rolled so that its maximum sits at shift 0.
         let hann = hann2(gh, gw);
