@@ -49,6 +49,10 @@ pub struct Fhog {
     gx: Vec<f32>,
     gy: Vec<f32>,
     gm: Vec<f32>,
+    /// One row's first orientation bin and the magnitude shares of its two bins.
+    bins: Vec<i32>,
+    m0: Vec<f32>,
+    m1: Vec<f32>,
 }
 
 impl Fhog {
@@ -71,6 +75,9 @@ impl Fhog {
             gx: Vec::new(),
             gy: Vec::new(),
             gm: Vec::new(),
+            bins: Vec::new(),
+            m0: Vec::new(),
+            m1: Vec::new(),
         }
     }
 
@@ -91,7 +98,9 @@ impl Fhog {
         self.normalise(ncy, ncx, out);
     }
 
-    /// Step 1–2: gradients and soft-binned orientation histograms.
+    /// Step 1–2: gradients and soft-binned orientation histograms. Each row runs in three passes:
+    /// the strongest gradient per pixel, its magnitude and orientation bins (both branch-free, so
+    /// that they vectorise), then the scatter into the four nearest cells.
     fn histograms(&mut self, src: &[f32], ch: usize, h: usize, w: usize, ncy: usize, ncx: usize) {
         let cell = self.cell;
         self.hist.clear();
@@ -103,46 +112,42 @@ impl Fhog {
         let scale = 0.5 / 255.0 / (cell * cell) as f32;
         let bins_per_radian = SENSITIVE as f32 / (2.0 * PI);
         let (gx, gy, gm) = (&mut self.gx, &mut self.gy, &mut self.gm);
-        for buf in [&mut *gx, &mut *gy, &mut *gm] {
+        let (bins, m0s, m1s) = (&mut self.bins, &mut self.m0, &mut self.m1);
+        for buf in [&mut *gx, &mut *gy, &mut *gm, &mut *m0s, &mut *m1s] {
             buf.clear();
             buf.resize(w, 0.0);
         }
+        bins.clear();
+        bins.resize(w, 0);
         for y in 0..h {
             let (ym, yp) = (y.saturating_sub(1), (y + 1).min(h - 1));
-            // Row pass: centred differences of every channel, keeping the strongest per pixel.
+            // Pass 1: centred differences of every channel, keeping the strongest per pixel.
             for k in 0..ch {
                 let p = &src[k * plane..(k + 1) * plane];
                 let (up, mid, down) = (&p[ym * w..(ym + 1) * w], &p[y * w..(y + 1) * w], &p[yp * w..(yp + 1) * w]);
-                let mut keep = |x: usize, dx: f32, dy: f32| {
-                    let m = dx * dx + dy * dy;
-                    if k == 0 || m > gm[x] {
-                        (gm[x], gx[x], gy[x]) = (m, dx, dy);
-                    }
-                };
-                // The two border columns replicate; the interior runs without clamping.
-                keep(0, mid[1.min(w - 1)] - mid[0], down[0] - up[0]);
-                for x in 1..w.saturating_sub(1) {
-                    keep(x, mid[x + 1] - mid[x - 1], down[x] - up[x]);
-                }
-                if w > 1 {
-                    keep(w - 1, mid[w - 1] - mid[w - 2], down[w - 1] - up[w - 1]);
-                }
+                row_gradient(k == 0, up, mid, down, gx, gy, gm);
             }
+            // Pass 2: magnitude, the two orientation bins and their shares.
+            let shares = m0s.iter_mut().zip(m1s.iter_mut()).zip(bins.iter_mut());
+            for (((m0, m1), bin), (&g2, (&dy, &dx))) in shares.zip(gm.iter().zip(gy.iter().zip(gx.iter()))) {
+                let mag = g2.sqrt() * scale;
+                let b = atan2_positive(dy, dx) * bins_per_radian;
+                // `b` lies in [0, 18]: truncation is the floor (and avoids a libm call); bin 18 is bin 0.
+                let b0 = b as i32;
+                let f = b - b0 as f32;
+                *bin = if b0 >= SENSITIVE as i32 { 0 } else { b0 };
+                (*m0, *m1) = (mag * (1.0 - f), mag * f);
+            }
+            // Pass 3: the scatter, bilinear between the four nearest cells.
             let (cy0, cy1, wy0) = self.ytab[y];
             let (row0, row1) = (cy0 * ncx * SENSITIVE, cy1 * ncx * SENSITIVE);
             for x in 0..w {
-                let best = gm[x];
-                if best <= 0.0 {
+                if gm[x] <= 0.0 {
                     continue;
                 }
-                let mag = best.sqrt() * scale;
-                let b = atan2_positive(gy[x], gx[x]) * bins_per_radian;
-                // `b` lies in [0, 18]: truncation is the floor (and avoids a libm call); bin 18 is bin 0.
-                let b0 = b as usize;
-                let f = b - b0 as f32;
-                let o0 = if b0 >= SENSITIVE { 0 } else { b0 };
+                let o0 = bins[x] as usize;
                 let o1 = if o0 + 1 == SENSITIVE { 0 } else { o0 + 1 };
-                let (m0, m1) = (mag * (1.0 - f), mag * f);
+                let (m0, m1) = (m0s[x], m1s[x]);
                 let (cx0, cx1, wx0) = self.xtab[x];
                 for (row, wy) in [(row0, wy0), (row1, 1.0 - wy0)] {
                     for (cx, wx) in [(cx0, wx0), (cx1, 1.0 - wx0)] {
@@ -234,29 +239,48 @@ fn fill_table(tab: &mut Vec<(usize, usize, f32)>, n: usize, cell: usize, cells: 
     }));
 }
 
+/// One row of centred differences (`up`/`down` are the rows above and below, replicated at the
+/// border): the first channel (`first`) sets `gx, gy, gm`; later channels replace a pixel's
+/// gradient where their squared magnitude is larger.
+fn row_gradient(first: bool, up: &[f32], mid: &[f32], down: &[f32], gx: &mut [f32], gy: &mut [f32], gm: &mut [f32]) {
+    let w = mid.len();
+    let keep = |first: bool, dx: f32, dy: f32, (gx, gy, gm): (&mut f32, &mut f32, &mut f32)| {
+        let m = dx * dx + dy * dy;
+        let take = first || m > *gm;
+        *gm = if take { m } else { *gm };
+        *gx = if take { dx } else { *gx };
+        *gy = if take { dy } else { *gy };
+    };
+    // The two border columns replicate; the interior runs without clamping.
+    keep(first, mid[1.min(w - 1)] - mid[0], down[0] - up[0], (&mut gx[0], &mut gy[0], &mut gm[0]));
+    if w > 2 {
+        let diffs = mid[2..].iter().zip(&mid[..w - 2]).zip(down[1..w - 1].iter().zip(&up[1..w - 1]));
+        let outs = gx[1..w - 1].iter_mut().zip(gy[1..w - 1].iter_mut()).zip(gm[1..w - 1].iter_mut());
+        for (((r, l), (d, u)), ((gx, gy), gm)) in diffs.zip(outs) {
+            keep(first, r - l, d - u, (gx, gy, gm));
+        }
+    }
+    if w > 1 {
+        let x = w - 1;
+        keep(first, mid[x] - mid[x - 1], down[x] - up[x], (&mut gx[x], &mut gy[x], &mut gm[x]));
+    }
+}
+
 /// `atan2(y, x)` mapped to `[0, 2π)`, by a minimax polynomial (max error about 1e-5 rad); built
 /// from `|x|, |y|` so that negating the vector shifts the result by exactly π up to rounding.
+/// Branch-free (selects only), so that a loop over it vectorises; `(0, 0)` gives 0.
 fn atan2_positive(y: f32, x: f32) -> f32 {
     let (ax, ay) = (x.abs(), y.abs());
     let (lo, hi) = if ax < ay { (ax, ay) } else { (ay, ax) };
-    if hi == 0.0 {
-        return 0.0;
-    }
-    let z = lo / hi;
+    let z = if hi > 0.0 { lo / hi } else { 0.0 };
     let z2 = z * z;
     let mut a = z
         * (0.999_977_26
             + z2 * (-0.332_623_47
                 + z2 * (0.193_543_46 + z2 * (-0.116_432_87 + z2 * (0.052_653_32 - z2 * 0.011_721_2)))));
-    if ay > ax {
-        a = PI / 2.0 - a;
-    }
-    if x < 0.0 {
-        a = PI - a;
-    }
-    if y < 0.0 {
-        a = 2.0 * PI - a;
-    }
+    a = if ay > ax { PI / 2.0 - a } else { a };
+    a = if x < 0.0 { PI - a } else { a };
+    a = if y < 0.0 { 2.0 * PI - a } else { a };
     if a >= 2.0 * PI { 0.0 } else { a }
 }
 
