@@ -300,13 +300,16 @@ fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
     p
 }
 
-/// `default`: siamfc-dsr plus a Staple-style colour model merged into its response (see the
-/// README's preset table for the measurements behind each value).
+/// `default`: siamfc-dsr plus a Staple-style colour model merged into its response, with a
+/// tighter exemplar (context 0.25: less background in a fixed template drifts less when the
+/// background moves) and a heavier colour share (see the README's preset table for the
+/// measurements behind each value).
 fn default_preset() -> Params {
     let mut p = variant(Base::Siamfc, true, true, true);
+    p.siamese.context = 0.25;
     p.colour.enabled = true;
     p.colour.bins = 16;
-    p.colour.merge = 0.3;
+    p.colour.merge = 0.45;
     p.colour.learning_rate = 0.06;
     p.rotation.penalty = 0.9;
     p
