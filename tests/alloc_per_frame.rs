@@ -83,8 +83,11 @@ fn per_frame_allocations_are_bounded_and_threads_do_not_change_results() {
     let start = seq.truth(0);
     let mut failures = Vec::new();
     let mut digests = Vec::new();
+    // The updates run on a rayon worker, as in the TraX server: a parallel call made from outside
+    // a pool queues a job in rayon's global injector, which allocates a block every 63 jobs.
+    let worker = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
     for preset in PRESETS {
-        let (count, digest) = run(preset, &frames, start);
+        let (count, digest) = worker.install(|| run(preset, &frames, start));
         let per_frame = count.div_ceil(COUNTED);
         println!("{preset:>10}: {count} allocations in {COUNTED} updates ({per_frame}/frame), estimates {digest:016x}");
         if count > BOUND * COUNTED {

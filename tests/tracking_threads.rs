@@ -1,5 +1,6 @@
-//! Thread-count independence: the SiamFC lanes run in parallel on rayon's pool, and every preset
-//! gives bit-identical estimates on a 1-thread pool (the single-thread mode) and a 2-thread pool.
+//! Thread-count independence: the SiamFC scale lanes and the CFNet (rotation, scale) lanes run in
+//! parallel on rayon's pool, and every preset gives bit-identical estimates on a 1-thread pool (the
+//! single-thread mode) and a 2-thread pool.
 
 use rotrack::synth::{SynthConfig, generate};
 use rotrack::tracking::{Estimate, Params, build};
@@ -20,7 +21,7 @@ fn estimates(preset: &str, threads: usize) -> Vec<Estimate> {
 
 #[test]
 fn one_and_two_threads_give_identical_estimates() {
-    for preset in ["default", "siamfc", "siamfc-ds", "siamfc-dsr", "cfnet-dsr"] {
+    for preset in ["default", "siamfc", "siamfc-ds", "siamfc-dsr", "cfnet-ds", "cfnet-dsr"] {
         let single = estimates(preset, 1);
         let parallel = estimates(preset, 2);
         assert_eq!(single.len(), parallel.len());

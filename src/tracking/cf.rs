@@ -1,8 +1,13 @@
 //! CFNet-style base: a multi-channel correlation filter learnt by ridge regression on cosine-windowed
 //! features in the target's rotated frame, updated by a rolling average, with S, D and the CFNet
 //! variant of R (the current sampling rotated by `[−ζ, 0, +ζ]` each frame).
+//!
+//! Each (rotation, scale) sample is a [`Lane`] with its own sampler and buffers; the lanes of a
+//! round run in parallel on rayon's current pool and the best one is picked afterwards in a fixed
+//! order, so the result does not depend on the number of threads.
 
 use ndarray::Array2;
+use rayon::prelude::*;
 
 use super::consistency::{Displacement, DisplacementParams, fuse_slices, gaussian_weights_into};
 use super::params::Params;
@@ -15,17 +20,15 @@ use crate::imaging::Planar;
 
 /// Everything that depends on the target: buffers are sized once at initialisation.
 struct State {
-    sampler: Sampler,
+    /// One lane per (rotation, scale), rotation-major; the training sample uses the first lane's
+    /// sampler.
+    lanes: Vec<Lane>,
     window: Vec<f32>,
     filter: CorrelationFilter,
+    /// Spectra of the training sample.
     spectra: Vec<Vec<C32>>,
-    /// Spectra of the best search sample so far (swapped with `spectra`).
-    best_spectra: Vec<Vec<C32>>,
     /// Phase factors moving the best sample onto the new centre.
     ramp: Vec<C32>,
-    resp: Vec<C32>,
-    /// One response map per (rotation, scale), rotation-major.
-    maps: Vec<Vec<f32>>,
     fused: Array2<f32>,
     centre: Point,
     angle: f64,
@@ -36,6 +39,58 @@ struct State {
     rotations: Vec<f64>,
     scales: Vec<f64>,
     weights: Vec<f64>,
+    /// The lanes of the current round (reused).
+    ks: Vec<usize>,
+}
+
+/// One search sample: its sampler, spectra, response map and penalised peak.
+struct Lane {
+    sampler: Sampler,
+    rotation: f64,
+    factor: f64,
+    /// Whether the lane is off the central scale (its peak is multiplied by `scale.penalty`).
+    penalised: bool,
+    spectra: Vec<Vec<C32>>,
+    resp: Vec<C32>,
+    map: Vec<f32>,
+    score: f64,
+}
+
+/// What every lane reads in a frame.
+struct Search<'a> {
+    frame: &'a Planar,
+    centre: Point,
+    angle: f64,
+    scale: f64,
+    window: &'a [f32],
+    filter: &'a CorrelationFilter,
+    penalty: f64,
+}
+
+impl Lane {
+    fn new(sampler: Sampler, rotation: f64, factor: f64, penalised: bool) -> Self {
+        Self {
+            spectra: sampler.new_spectra(),
+            resp: vec![C32::default(); sampler.fft_len()],
+            map: vec![0.0; sampler.gh * sampler.gw],
+            score: f64::NEG_INFINITY,
+            sampler,
+            rotation,
+            factor,
+            penalised,
+        }
+    }
+
+    /// Samples this lane's window and correlates it with the filter.
+    fn run(&mut self, s: &Search) {
+        let (gh, gw) = (self.sampler.gh, self.sampler.gw);
+        let (angle, scale) = (s.angle + self.rotation, s.scale * self.factor);
+        self.sampler.spectra(s.frame, s.centre, angle, scale, Some(s.window), &mut self.spectra);
+        s.filter.respond(&self.spectra, &mut self.resp);
+        self.sampler.response(&mut self.resp, &mut self.map);
+        let peak = find_peak(&self.map, gh, gw).value as f64;
+        self.score = if self.penalised { peak * s.penalty } else { peak };
+    }
 }
 
 /// The CFNet-style tracker (presets `cfnet*` and `default`).
@@ -67,25 +122,28 @@ pub(crate) fn psr_exclude(gh: usize, gw: usize) -> usize {
     (gh.min(gw) / 8).max(1)
 }
 
-/// One search sample: the response of rotation `ri` at scale `si`; keeps the best penalised peak
-/// (and its spectra in `best_spectra`).
-fn evaluate(st: &mut State, p: &Params, frame: &Planar, ri: usize, si: usize, best: &mut Option<(usize, usize, f64)>) {
-    let (rot, s) = (st.rotations[ri], st.scales[si]);
-    let (ns, mid) = (st.scales.len(), st.scales.len() / 2);
-    let (gh, gw) = (st.sampler.gh, st.sampler.gw);
-    let k = ri * ns + si;
-    st.sampler.spectra(frame, st.centre, st.angle + rot, st.scale * s, Some(&st.window), &mut st.spectra);
-    st.filter.respond(&st.spectra, &mut st.resp);
-    st.sampler.response(&mut st.resp, &mut st.maps[k]);
-    let peak = find_peak(&st.maps[k], gh, gw);
-    let mut score = peak.value as f64;
-    if si != mid {
-        score *= p.scale.penalty;
-    }
-    // Prefer the unrotated sampling on ties.
-    if best.is_none_or(|b| score > b.2 || (score == b.2 && rot == 0.0)) {
-        *best = Some((ri, si, score));
-        std::mem::swap(&mut st.spectra, &mut st.best_spectra);
+/// Runs the lanes `ks` (in parallel), then keeps the best penalised peak among them in the order
+/// given, preferring the unrotated sampling on ties.
+fn evaluate(st: &mut State, p: &Params, frame: &Planar, ks: &[usize], best: &mut Option<(usize, f64)>) {
+    let search = Search {
+        frame,
+        centre: st.centre,
+        angle: st.angle,
+        scale: st.scale,
+        window: &st.window,
+        filter: &st.filter,
+        penalty: p.scale.penalty,
+    };
+    st.lanes
+        .par_iter_mut()
+        .enumerate()
+        .filter(|(k, _)| ks.contains(k))
+        .for_each(|(_, lane)| lane.run(&search));
+    for &k in ks {
+        let lane = &st.lanes[k];
+        if best.is_none_or(|b| lane.score > b.1 || (lane.score == b.1 && lane.rotation == 0.0)) {
+            *best = Some((k, lane.score));
+        }
     }
 }
 
@@ -97,7 +155,10 @@ impl Tracker for CfTracker {
         }
         let extractor = match (self.extractor.take(), self.state.take()) {
             (Some(e), _) => e,
-            (None, Some(s)) => s.sampler.into_extractor(),
+            (None, Some(s)) => match s.lanes.into_iter().next() {
+                Some(lane) => lane.sampler.into_extractor(),
+                None => return Err(TrackError::Unavailable("no feature extractor".into())),
+            },
             (None, None) => return Err(TrackError::Unavailable("no feature extractor".into())),
         };
         let p = &self.params;
@@ -114,7 +175,11 @@ impl Tracker for CfTracker {
         filter.train(&spectra, 1.0);
         let rotations = self.rotations();
         let scales = scale_factors(p.scale.count, p.scale.step);
-        let n_maps = rotations.len() * scales.len();
+        let mid = scales.len() / 2;
+        let mut samplers: Vec<Sampler> = (1..rotations.len() * scales.len()).map(|_| sampler.duplicate()).collect();
+        samplers.insert(0, sampler);
+        let pairs = rotations.iter().flat_map(|&r| scales.iter().enumerate().map(move |(si, &f)| (r, si, f)));
+        let lanes = samplers.into_iter().zip(pairs).map(|(s, (r, si, f))| Lane::new(s, r, f, si != mid)).collect();
         let displacement = p.displacement.enabled.then(|| {
             let mut d = Displacement::new(DisplacementParams {
                 w_angle: p.displacement.w_angle,
@@ -123,23 +188,20 @@ impl Tracker for CfTracker {
             d.reset(centre);
             d
         });
-        let resp = vec![C32::default(); spectra.first().map_or(0, |s| s.len())];
         self.state = Some(State {
+            lanes,
             window,
             filter,
-            best_spectra: spectra.clone(),
-            ramp: resp.clone(),
+            ramp: vec![C32::default(); spectra.first().map_or(0, |s| s.len())],
             spectra,
-            resp,
-            maps: vec![vec![0.0; gh * gw]; n_maps],
             fused: Array2::zeros((gh, gw)),
             centre,
             angle: target.angle,
             scale: 1.0,
             size: (target.w, target.h),
             displacement,
-            sampler,
             weights: Vec::with_capacity(scales.len()),
+            ks: Vec::with_capacity(rotations.len() * scales.len()),
             rotations,
             scales,
         });
@@ -151,40 +213,44 @@ impl Tracker for CfTracker {
         let p = &self.params;
         let st = self.state.as_mut().ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
         let (nr, ns, mid) = (st.rotations.len(), st.scales.len(), st.scales.len() / 2);
-        let (gh, gw) = (st.sampler.gh, st.sampler.gw);
+        let Some((gh, gw)) = st.lanes.first().map(|l| (l.sampler.gh, l.sampler.gw)) else {
+            return Err(TrackError::Unavailable("no search lane".into()));
+        };
         // Responses per (rotation, scale): every pair, or (fast) the rotations at the current scale and
         // then the scales at the winning rotation. The best penalised peak wins.
         let fast = p.rotation.scales_at_best_only && nr > 1;
-        let mut best: Option<(usize, usize, f64)> = None;
-        for ri in 0..nr {
-            for si in (0..ns).filter(|&si| !fast || si == mid) {
-                evaluate(st, p, frame, ri, si, &mut best);
-            }
-        }
+        let mut best: Option<(usize, f64)> = None;
+        let mut ks = std::mem::take(&mut st.ks);
+        ks.clear();
+        ks.extend((0..nr * ns).filter(|k| !fast || k % ns == mid));
+        evaluate(st, p, frame, &ks, &mut best);
         if fast {
-            if let Some((ri, _, _)) = best {
-                for si in (0..ns).filter(|&si| si != mid) {
-                    evaluate(st, p, frame, ri, si, &mut best);
-                }
+            if let Some((k, _)) = best {
+                ks.clear();
+                ks.extend((0..ns).filter(|&si| si != mid).map(|si| k / ns * ns + si));
+                evaluate(st, p, frame, &ks, &mut best);
             }
         }
-        let (rotations, scales) = (&st.rotations, &st.scales);
-        let Some((ri, si, _)) = best else {
+        st.ks = ks;
+        let Some((k, _)) = best else {
             return Err(TrackError::Unavailable("no response".into()));
         };
-        let rotation = rotations[ri];
+        let (ri, si) = (k / ns, k % ns);
+        let scales = &st.scales;
+        let rotation = st.rotations[ri];
+        let row = &st.lanes[ri * ns..(ri + 1) * ns];
         let map: &[f32] = if p.scale.consistency && ns > 1 {
             gaussian_weights_into(ns, si as f64, p.scale.sigma, &mut st.weights);
-            fuse_slices(st.maps[ri * ns..(ri + 1) * ns].iter().map(|m| &m[..]), &st.weights, &mut st.fused);
-            st.fused.as_slice().unwrap_or(&st.maps[ri * ns + si])
+            fuse_slices(row.iter().map(|l| &l.map[..]), &st.weights, &mut st.fused);
+            st.fused.as_slice().unwrap_or(&row[si].map)
         } else {
-            &st.maps[ri * ns + si]
+            &row[si].map
         };
         let peak = find_peak(map, gh, gw);
         let confidence = psr(map, gh, gw, &peak, psr_exclude(gh, gw));
         let lost = confidence < p.lost.threshold;
         let (dy, dx) = peak.shift(gh, gw);
-        let (ox, oy) = st.sampler.to_frame(dy, dx, st.angle + rotation, st.scale * scales[si]);
+        let (ox, oy) = st.lanes[k].sampler.to_frame(dy, dx, st.angle + rotation, st.scale * scales[si]);
         let measured = Point::new(st.centre.x + ox, st.centre.y + oy);
         let centre = match (&mut st.displacement, lost) {
             (Some(d), false) => d.apply(measured),
@@ -198,7 +264,7 @@ impl Tracker for CfTracker {
         st.centre = clamp_to_frame(centre, frame);
         if !lost {
             // The new centre in the winning sample's grid cells.
-            let (dy, dx) = st.sampler.from_frame(
+            let (dy, dx) = st.lanes[k].sampler.from_frame(
                 st.centre.x - previous.x,
                 st.centre.y - previous.y,
                 st.angle + rotation,
@@ -209,14 +275,15 @@ impl Tracker for CfTracker {
             st.scale = (st.scale * ((1.0 - lr) + lr * scales[si])).clamp(p.scale.min, p.scale.max);
             if p.filter.reuse_search && dy.abs() <= (gh / 8) as f64 && dx.abs() <= (gw / 8) as f64 {
                 shift_ramp(gh, gw, -dy, -dx, &mut st.ramp);
-                for spec in st.best_spectra.iter_mut() {
+                let spectra = &mut st.lanes[k].spectra;
+                for spec in spectra.iter_mut() {
                     for (v, r) in spec.iter_mut().zip(&st.ramp) {
                         *v *= r;
                     }
                 }
-                st.filter.train(&st.best_spectra, p.filter.learning_rate);
+                st.filter.train(spectra, p.filter.learning_rate);
             } else {
-                st.sampler.spectra(frame, st.centre, st.angle, st.scale, Some(&st.window), &mut st.spectra);
+                st.lanes[0].sampler.spectra(frame, st.centre, st.angle, st.scale, Some(&st.window), &mut st.spectra);
                 st.filter.train(&st.spectra, p.filter.learning_rate);
             }
         }
