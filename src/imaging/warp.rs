@@ -15,6 +15,9 @@ pub struct Warp {
     pub scale: f64,
 }
 
+/// Output columns whose bilinear taps are computed together.
+const BLOCK: usize = 32;
+
 /// Fills `out` (shape `(channels, H, W)`) so that `out[c, i, j]` is `frame[c]` sampled bilinearly at
 /// `(cx, cy) + R(angle) · ((j - (W-1)/2) · scale, (i - (H-1)/2) · scale)`,
 /// replicating the border pixels outside the frame. `out` normally has the frame's channel count;
@@ -44,28 +47,37 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
     // Frame displacement per output column.
     let (dxj, dyj) = (c * warp.scale, s * warp.scale);
     let used = oc.min(ch);
+    // Columns go in blocks: their bilinear taps first (shared by every channel), then each
+    // channel's values, written contiguously.
+    let mut base = [0usize; BLOCK];
+    let mut step = [(0usize, 0usize); BLOCK];
+    let mut frac = [(0f32, 0f32); BLOCK];
     for i in 0..oh {
         let v = (i as f64 - oy) * warp.scale;
         let u0 = -ox * warp.scale;
         // Frame coordinates of column 0 of this row; column j adds j·(dxj, dyj).
         let (x_row, y_row) = (warp.cx + c * u0 - s * v, warp.cy + s * u0 + c * v);
-        for j in 0..ow {
-            let x = (x_row + j as f64 * dxj).clamp(0.0, maxx);
-            let y = (y_row + j as f64 * dyj).clamp(0.0, maxy);
-            let (x0, y0) = (x as usize, y as usize);
-            let (ax, ay) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
-            // Offsets of the right and lower neighbours (0 on the last column / row: replicate).
-            let step_x = usize::from(x0 + 1 < fw);
-            let step_y = if y0 + 1 < fh { fw } else { 0 };
-            let base = y0 * fw + x0;
-            let o = i * ow + j;
-            for k in 0..used {
-                let p = &src[k * fplane..(k + 1) * fplane];
-                let (a, b) = (p[base], p[base + step_x]);
-                let (cc, d) = (p[base + step_y], p[base + step_y + step_x]);
-                let top = a + ax * (b - a);
-                let bot = cc + ax * (d - cc);
-                dst[k * oplane + o] = top + ay * (bot - top);
+        for j0 in (0..ow).step_by(BLOCK) {
+            let n = BLOCK.min(ow - j0);
+            for t in 0..n {
+                let j = (j0 + t) as f64;
+                let x = (x_row + j * dxj).clamp(0.0, maxx);
+                let y = (y_row + j * dyj).clamp(0.0, maxy);
+                let (x0, y0) = (x as usize, y as usize);
+                frac[t] = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+                // Offsets of the right and lower neighbours (0 on the last column / row: replicate).
+                step[t] = (usize::from(x0 + 1 < fw), if y0 + 1 < fh { fw } else { 0 });
+                base[t] = y0 * fw + x0;
+            }
+            let o = i * ow + j0;
+            for (p, out) in src.chunks_exact(fplane).zip(dst.chunks_exact_mut(oplane)).take(used) {
+                for (((d, &b), &(sx, sy)), &(ax, ay)) in out[o..o + n].iter_mut().zip(&base).zip(&step).zip(&frac) {
+                    let (a, bb) = (p[b], p[b + sx]);
+                    let (cc, dd) = (p[b + sy], p[b + sy + sx]);
+                    let top = a + ax * (bb - a);
+                    let bot = cc + ax * (dd - cc);
+                    *d = top + ay * (bot - top);
+                }
             }
         }
     }
