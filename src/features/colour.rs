@@ -11,7 +11,7 @@ use ndarray::{Array3, ArrayView3};
 
 /// Averages each channel of `patch` over `cell × cell` blocks into `means` (`ch × ncy × ncx`,
 /// channel-major).
-fn cell_means(src: &[f32], ch: usize, h: usize, w: usize, cell: usize, means: &mut Vec<f32>) {
+pub(crate) fn cell_means(src: &[f32], ch: usize, h: usize, w: usize, cell: usize, means: &mut Vec<f32>) {
     let (ncy, ncx) = (h / cell, w / cell);
     means.clear();
     means.resize(ch * ncy * ncx, 0.0);
@@ -57,15 +57,20 @@ impl Grey {
         let patch = patch.as_standard_layout();
         let Some(src) = patch.as_slice() else { return };
         cell_means(src, ch, h, w, self.cell, &mut self.means);
-        let m = &self.means;
-        if ch >= 3 {
-            for (c, o) in out.iter_mut().enumerate() {
-                *o = (0.299 * m[c] + 0.587 * m[n + c] + 0.114 * m[2 * n + c]) / 255.0 - 0.5;
-            }
-        } else {
-            for (o, v) in out.iter_mut().zip(m) {
-                *o = v / 255.0 - 0.5;
-            }
+        grey_from_means(&self.means, ch, out);
+    }
+}
+
+/// The grey channel from the cell means of [`cell_means`] (`ch` channels of `out.len()` cells).
+pub(crate) fn grey_from_means(m: &[f32], ch: usize, out: &mut [f32]) {
+    let n = out.len();
+    if ch >= 3 {
+        for (c, o) in out.iter_mut().enumerate() {
+            *o = (0.299 * m[c] + 0.587 * m[n + c] + 0.114 * m[2 * n + c]) / 255.0 - 0.5;
+        }
+    } else {
+        for (o, v) in out.iter_mut().zip(m) {
+            *o = v / 255.0 - 0.5;
         }
     }
 }
@@ -116,18 +121,20 @@ impl Lab {
         let patch = patch.as_standard_layout();
         let Some(src) = patch.as_slice() else { return };
         cell_means(src, ch, h, w, self.cell, &mut self.means);
-        let m = &self.means;
-        for c in 0..n {
-            let rgb = if ch >= 3 {
-                [m[c], m[n + c], m[2 * n + c]]
-            } else {
-                [m[c]; 3]
-            };
-            let [l, a, b] = srgb_to_lab(rgb);
-            out[c] = l / 100.0 - 0.5;
-            out[n + c] = a / 200.0;
-            out[2 * n + c] = b / 200.0;
-        }
+        lab_from_means(&self.means, ch, out);
+    }
+}
+
+/// The three Lab channels from the cell means of [`cell_means`] (`ch` channels of
+/// `out.len() / 3` cells).
+pub(crate) fn lab_from_means(m: &[f32], ch: usize, out: &mut [f32]) {
+    let n = out.len() / 3;
+    for c in 0..n {
+        let rgb = if ch >= 3 { [m[c], m[n + c], m[2 * n + c]] } else { [m[c]; 3] };
+        let [l, a, b] = srgb_to_lab(rgb);
+        out[c] = l / 100.0 - 0.5;
+        out[n + c] = a / 200.0;
+        out[2 * n + c] = b / 200.0;
     }
 }
 

@@ -87,8 +87,8 @@ impl FeatureConfig {
 pub struct HandCrafted {
     cfg: FeatureConfig,
     fhog: fhog::Fhog,
-    grey: colour::Grey,
-    lab: colour::Lab,
+    /// Per-cell channel means, shared by the grey and Lab channels.
+    means: Vec<f32>,
 }
 
 impl HandCrafted {
@@ -103,8 +103,7 @@ impl HandCrafted {
         Ok(Self {
             cfg: cfg.clone(),
             fhog: fhog::Fhog::new(cfg.cell),
-            grey: colour::Grey::new(cfg.cell),
-            lab: colour::Lab::new(cfg.cell),
+            means: Vec::new(),
         })
     }
 
@@ -136,13 +135,24 @@ impl FeatureExtractor for HandCrafted {
             self.fhog.extract_slice(patch, head);
             rest = tail;
         }
+        if !(self.cfg.grey || self.cfg.colour) {
+            return;
+        }
+        let (ch, h, w) = patch.dim();
+        let patch = patch.as_standard_layout();
+        let Some(src) = patch.as_slice() else { return };
+        if ch == 0 || n == 0 {
+            rest.fill(0.0);
+            return;
+        }
+        colour::cell_means(src, ch, h, w, cell, &mut self.means);
         if self.cfg.grey {
             let (head, tail) = rest.split_at_mut(n);
-            self.grey.extract_slice(patch, head);
+            colour::grey_from_means(&self.means, ch, head);
             rest = tail;
         }
         if self.cfg.colour {
-            self.lab.extract_slice(patch, rest);
+            colour::lab_from_means(&self.means, ch, rest);
         }
     }
 }
