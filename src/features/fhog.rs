@@ -241,28 +241,29 @@ fn fill_table(tab: &mut Vec<(usize, usize, f32)>, n: usize, cell: usize, cells: 
 
 /// One row of centred differences (`up`/`down` are the rows above and below, replicated at the
 /// border): the first channel (`first`) sets `gx, gy, gm`; later channels replace a pixel's
-/// gradient where their squared magnitude is larger.
+/// gradient where their squared magnitude is larger (a bit-mask select, so that the loop
+/// vectorises).
 fn row_gradient(first: bool, up: &[f32], mid: &[f32], down: &[f32], gx: &mut [f32], gy: &mut [f32], gm: &mut [f32]) {
     let w = mid.len();
-    let keep = |first: bool, dx: f32, dy: f32, (gx, gy, gm): (&mut f32, &mut f32, &mut f32)| {
+    let keep = |dx: f32, dy: f32, gx: &mut f32, gy: &mut f32, gm: &mut f32| {
         let m = dx * dx + dy * dy;
-        let take = first || m > *gm;
-        *gm = if take { m } else { *gm };
-        *gx = if take { dx } else { *gx };
-        *gy = if take { dy } else { *gy };
+        let mask = if first { u32::MAX } else { 0u32.wrapping_sub(u32::from(m > *gm)) };
+        let pick = |new: f32, old: f32| f32::from_bits((new.to_bits() & mask) | (old.to_bits() & !mask));
+        (*gm, *gx, *gy) = (pick(m, *gm), pick(dx, *gx), pick(dy, *gy));
     };
     // The two border columns replicate; the interior runs without clamping.
-    keep(first, mid[1.min(w - 1)] - mid[0], down[0] - up[0], (&mut gx[0], &mut gy[0], &mut gm[0]));
+    keep(mid[1.min(w - 1)] - mid[0], down[0] - up[0], &mut gx[0], &mut gy[0], &mut gm[0]);
     if w > 2 {
-        let diffs = mid[2..].iter().zip(&mid[..w - 2]).zip(down[1..w - 1].iter().zip(&up[1..w - 1]));
-        let outs = gx[1..w - 1].iter_mut().zip(gy[1..w - 1].iter_mut()).zip(gm[1..w - 1].iter_mut());
-        for (((r, l), (d, u)), ((gx, gy), gm)) in diffs.zip(outs) {
-            keep(first, r - l, d - u, (gx, gy, gm));
+        let n = w - 2;
+        let (right, left, below, above) = (&mid[2..], &mid[..n], &down[1..=n], &up[1..=n]);
+        let (gx, gy, gm) = (&mut gx[1..=n], &mut gy[1..=n], &mut gm[1..=n]);
+        for i in 0..n {
+            keep(right[i] - left[i], below[i] - above[i], &mut gx[i], &mut gy[i], &mut gm[i]);
         }
     }
     if w > 1 {
         let x = w - 1;
-        keep(first, mid[x] - mid[x - 1], down[x] - up[x], (&mut gx[x], &mut gy[x], &mut gm[x]));
+        keep(mid[x] - mid[x - 1], down[x] - up[x], &mut gx[x], &mut gy[x], &mut gm[x]);
     }
 }
 
