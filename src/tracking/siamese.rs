@@ -2,9 +2,10 @@
 //! search features over a scale pyramid, with S, D and the SiamFC variant of R (an exemplar bank
 //! rotated once at initialisation; each frame the nearest angles compete, fused around the best).
 //!
-//! Each scale of the pyramid is a [`Lane`] with its own sampler and buffers; the lanes run in
-//! parallel on rayon's current pool and the fusion after them is sequential, so the result does
-//! not depend on the number of threads (`RAYON_NUM_THREADS=1` is the single-thread mode).
+//! Each scale of the pyramid is a [`Lane`] with its own sampler and buffers; the lanes (the
+//! central one followed by the colour response on its window) run in parallel on rayon's current
+//! pool and the fusion after them is sequential, so the result does not depend on the number of
+//! threads (`RAYON_NUM_THREADS=1` is the single-thread mode).
 //!
 //! With `colour.enabled`, a Staple-style colour model ([`ColourModel`]), learnt on the central
 //! search window every confident frame, is merged into every candidate map: the exemplar is
@@ -357,10 +358,28 @@ impl Tracker for SiamTracker {
             window: &st.window,
             window_influence: p.siamese.window_influence.clamp(0.0, 1.0) as f32,
         };
-        st.lanes.par_iter_mut().for_each(|lane| lane.run(&search));
         let Some((gh, gw)) = st.lanes.first().map(|l| (l.sampler.gh, l.sampler.gw)) else {
             return Err(TrackError::Unavailable("no search lane".into()));
         };
+        // The central lane runs beside the others, followed by the colour response on its window
+        // (in the maps' layout): the colour model then uses the time the other thread spends on
+        // the extra lane.
+        let (below, rest) = st.lanes.split_at_mut(mid);
+        let Some((centre_lane, above)) = rest.split_first_mut() else {
+            return Err(TrackError::Unavailable("no search lane".into()));
+        };
+        let (colour, colour_map, size) = (&mut st.colour, &mut st.colour_map, st.size);
+        rayon::join(
+            || {
+                centre_lane.run(&search);
+                if let Some(model) = colour {
+                    let s = &centre_lane.sampler;
+                    let k = s.cell() as f64 / s.cell_pixels();
+                    model.respond(s.patch().view(), size.0 * k, size.1 * k, s.cell(), gh, gw, colour_map);
+                }
+            },
+            || below.par_iter_mut().chain(above.par_iter_mut()).for_each(|lane| lane.run(&search)),
+        );
         // Per nearest angle: the winning scale and its penalised score (scale and angle penalties).
         let per_angle = &mut st.per_angle;
         per_angle.clear();
@@ -388,12 +407,7 @@ impl Tracker for SiamTracker {
             }
             per_angle.push(win);
         }
-        // The colour response on the central window, in the maps' layout.
         let box_k = st.lanes[mid].sampler.cell() as f64 / st.lanes[mid].sampler.cell_pixels();
-        if let Some(model) = &mut st.colour {
-            let s = &st.lanes[mid].sampler;
-            model.respond(s.patch().view(), st.size.0 * box_k, st.size.1 * box_k, s.cell(), gh, gw, &mut st.colour_map);
-        }
         let alpha = p.colour.merge.clamp(0.0, 1.0) as f32;
         // R: candidates fused around the top angle maps; the best score per displacement wins.
         let order = &mut st.order;
