@@ -10,11 +10,11 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use backbone_common::iou;
-use rotrack::tracking::nano::ChannelOrder;
 use rotrack::backbone::nano::NanoTracker;
-use rotrack::tracking::nano::{NanoParams, preset};
 use rotrack::geometry::{Point, Rect, RotatedRect};
 use rotrack::tracking::Tracker;
+use rotrack::tracking::nano::ChannelOrder;
+use rotrack::tracking::nano::{NanoParams, preset};
 
 fn env_path(var: &str, default: &str) -> PathBuf {
     std::env::var_os(var)
@@ -124,14 +124,7 @@ fn devset_mean_iou_per_preset() {
                     zero += (v == 0.0) as usize;
                 }
             }
-            let st = tracker.stage_times();
-            times.frames += st.frames;
-            times.crop += st.crop;
-            times.backbone += st.backbone;
-            times.head += st.head;
-            times.post += st.post;
-            times.backbone_runs += st.backbone_runs;
-            times.head_runs += st.head_runs;
+            times.add(&tracker.stage_times());
             eprintln!(
                 "{name:>12} {seq:<18} mean IoU {:.3} ({s_frames} frames)",
                 s_total / s_frames.max(1) as f64
@@ -143,14 +136,15 @@ fn devset_mean_iou_per_preset() {
         let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3 / n;
         let mean = total / frames.max(1) as f64;
         eprintln!(
-            "{name:>12} ALL mean IoU {mean:.4} over {frames} frames, {zero} zero-overlap frames; per frame: crop {:.2} ms, backbone {:.2} ms ({:.1} runs), head {:.2} ms ({:.1} runs), post {:.2} ms, update {:.2} ms",
+            "{name:>12} ALL mean IoU {mean:.4} over {frames} frames, {zero} zero-overlap frames; per frame: crop {:.2} ms, backbone {:.2} ms ({:.1} runs), head {:.2} ms ({:.1} runs), post {:.2} ms, update {:.2} ms (tracker wall {:.2} ms)",
             ms(times.crop),
             ms(times.backbone),
             times.backbone_runs as f64 / n,
             ms(times.head),
             times.head_runs as f64 / n,
             ms(times.post),
-            wall * 1e3 / n
+            wall * 1e3 / n,
+            ms(times.update)
         );
         if name == "nano" {
             plain_iou = Some(mean);

@@ -5,15 +5,14 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use ndarray::{Array2, Array3, ArrayView2};
+use rayon::prelude::*;
 
 use super::crop::{CropSpec, channel_mean, crop_into};
-use super::network::{EXEMPLAR, HeadOutput, INSTANCE, Networks, SCORE_CELLS, TEMPLATE_CELLS};
+use super::network::{BackboneError, EXEMPLAR, HeadOutput, INSTANCE, Lane, Networks, SCORE_CELLS, TEMPLATE_CELLS};
 use crate::geometry::{Point, RotatedRect};
 use crate::imaging::Planar;
-use crate::tracking::consistency::{
-    Displacement, fuse_maps, gaussian_weights, nearest_angles, pick_candidate,
-};
-use crate::tracking::nano::NanoParams;
+use crate::tracking::consistency::{Displacement, fuse_maps, gaussian_weights, nearest_angles, pick_candidate};
+use crate::tracking::nano::{ChannelOrder, NanoParams};
 use crate::tracking::{Estimate, TrackError, Tracker};
 
 /// Pixels of the search crop per score-map cell (the backbone's total stride).
@@ -49,7 +48,9 @@ pub fn resolve_model_dir(param: Option<&Path>) -> Result<PathBuf, TrackError> {
     }
 }
 
-/// Accumulated wall-clock time per stage since construction (for profiling).
+/// Accumulated time per stage since construction (for profiling). With several lanes the crop,
+/// backbone and head times are summed over the lanes (work, not wall-clock); `update` is the
+/// wall-clock time of the updates.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StageTimes {
     pub frames: u64,
@@ -57,8 +58,105 @@ pub struct StageTimes {
     pub backbone: Duration,
     pub head: Duration,
     pub post: Duration,
+    pub update: Duration,
     pub backbone_runs: u64,
     pub head_runs: u64,
+}
+
+impl StageTimes {
+    /// Adds `other` field by field.
+    pub fn add(&mut self, other: &StageTimes) {
+        self.frames += other.frames;
+        self.crop += other.crop;
+        self.backbone += other.backbone;
+        self.head += other.head;
+        self.post += other.post;
+        self.update += other.update;
+        self.backbone_runs += other.backbone_runs;
+        self.head_runs += other.head_runs;
+    }
+}
+
+/// A lane with its own search-crop buffer and the time it spent.
+struct Worker<'a> {
+    lane: &'a mut Lane,
+    crop: &'a mut Array3<f32>,
+    times: StageTimes,
+}
+
+/// Runs `jobs` on the lanes, job `i` on lane `i mod L` (in job order within a lane), and returns
+/// the results in job order. Each job only reads its inputs and its lane's reusable state, so the
+/// results are the same for any lane count and any rayon pool size.
+fn on_lanes<J: Sync, R: Send>(
+    lanes: &mut [Lane],
+    crops: &mut [Array3<f32>],
+    times: &mut StageTimes,
+    jobs: &[J],
+    f: impl Fn(&mut Worker, &J) -> Result<R, BackboneError> + Sync,
+) -> Result<Vec<R>, TrackError> {
+    let mut workers: Vec<Worker> = lanes
+        .iter_mut()
+        .zip(crops.iter_mut())
+        .map(|(lane, crop)| Worker {
+            lane,
+            crop,
+            times: StageTimes::default(),
+        })
+        .collect();
+    let n = workers.len().min(jobs.len()).max(1);
+    workers.truncate(n);
+    let run = |(l, w): (usize, &mut Worker)| -> Vec<(usize, Result<R, BackboneError>)> {
+        (l..jobs.len()).step_by(n).map(|i| (i, f(w, &jobs[i]))).collect()
+    };
+    let per_lane: Vec<Vec<(usize, Result<R, BackboneError>)>> = if n > 1 {
+        workers.par_iter_mut().enumerate().map(run).collect()
+    } else {
+        workers.iter_mut().enumerate().map(run).collect()
+    };
+    for w in &workers {
+        times.add(&w.times);
+    }
+    let mut out: Vec<Option<R>> = (0..jobs.len()).map(|_| None).collect();
+    for (i, r) in per_lane.into_iter().flatten() {
+        out[i] = Some(r.map_err(backbone_err)?);
+    }
+    out.into_iter()
+        .map(|r| r.ok_or_else(|| TrackError::Unavailable("a network pass did not run".into())))
+        .collect()
+}
+
+/// Crops the search region (side `side` frame pixels around the target, at its angle) into the
+/// worker's buffer and runs the search backbone on it.
+fn search_job(
+    w: &mut Worker,
+    frame: &Planar,
+    t: &Target,
+    side: f64,
+    channels: ChannelOrder,
+) -> Result<Array3<f32>, BackboneError> {
+    let t0 = Instant::now();
+    let spec = CropSpec {
+        cx: t.centre.x,
+        cy: t.centre.y,
+        side,
+        angle: t.angle,
+    };
+    crop_into(frame.view(), &spec, t.fill, channels, w.crop);
+    let t1 = Instant::now();
+    let x = w.lane.search_features(w.crop.view())?;
+    w.times.crop += t1 - t0;
+    w.times.backbone += t1.elapsed();
+    w.times.backbone_runs += 1;
+    Ok(x)
+}
+
+/// Runs the head on one template/search pair.
+fn head_job(w: &mut Worker, z: &Array3<f32>, x: &Array3<f32>) -> Result<HeadOutput, BackboneError> {
+    let t0 = Instant::now();
+    let out = w.lane.head(z.view(), x.view())?;
+    w.times.head += t0.elapsed();
+    w.times.head_runs += 1;
+    Ok(out)
 }
 
 /// One evaluated (scale, angle) pair: the windowed score map and what decoding needs.
@@ -99,7 +197,8 @@ pub struct NanoTracker {
     hann: Array2<f32>,
     target: Option<Target>,
     template_crop: Array3<f32>,
-    search_crop: Array3<f32>,
+    /// One search-crop buffer per lane.
+    search_crops: Vec<Array3<f32>>,
     times: StageTimes,
 }
 
@@ -173,7 +272,9 @@ impl NanoTracker {
     /// Loads the networks named by `params` (see [`resolve_model_dir`]).
     pub fn new(params: NanoParams) -> Result<Self, TrackError> {
         let dir = resolve_model_dir(params.model_dir.as_deref())?;
-        let nets = Networks::load(&dir).map_err(backbone_err)?;
+        let mut nets = Networks::load(&dir).map_err(backbone_err)?;
+        let lanes = params.lanes.max(1);
+        nets.set_lanes(lanes).map_err(backbone_err)?;
         let h = hanning(SCORE_CELLS);
         let hann = Array2::from_shape_fn((SCORE_CELLS, SCORE_CELLS), |(i, j)| h[i] * h[j]);
         Ok(Self {
@@ -182,7 +283,7 @@ impl NanoTracker {
             hann,
             target: None,
             template_crop: Array3::zeros((3, EXEMPLAR, EXEMPLAR)),
-            search_crop: Array3::zeros((3, INSTANCE, INSTANCE)),
+            search_crops: (0..lanes).map(|_| Array3::zeros((3, INSTANCE, INSTANCE))).collect(),
             times: StageTimes::default(),
         })
     }
@@ -238,33 +339,13 @@ impl NanoTracker {
         scored
     }
 
-    /// Crops the search region at relative scale `factor` and runs the backbone.
-    fn search_features(&mut self, frame: &Planar, t: &Target, side: f64) -> Result<Array3<f32>, TrackError> {
-        let t0 = Instant::now();
-        let spec = CropSpec {
-            cx: t.centre.x,
-            cy: t.centre.y,
-            side,
-            angle: t.angle,
-        };
-        crop_into(frame.view(), &spec, t.fill, self.params.channels, &mut self.search_crop);
-        let t1 = Instant::now();
-        let x = self
-            .nets
-            .search_features(self.search_crop.view())
-            .map_err(backbone_err)?;
-        self.times.crop += t1 - t0;
-        self.times.backbone += t1.elapsed();
-        self.times.backbone_runs += 1;
-        Ok(x)
-    }
-
-    fn head(&mut self, z: &Array3<f32>, x: &Array3<f32>) -> Result<HeadOutput, TrackError> {
-        let t0 = Instant::now();
-        let out = self.nets.head(z.view(), x.view()).map_err(backbone_err)?;
-        self.times.head += t0.elapsed();
-        self.times.head_runs += 1;
-        Ok(out)
+    /// Runs `jobs` on the lanes (see [`on_lanes`]).
+    fn on_lanes<J: Sync, R: Send>(
+        &mut self,
+        jobs: &[J],
+        f: impl Fn(&mut Worker, &J) -> Result<R, BackboneError> + Sync,
+    ) -> Result<Vec<R>, TrackError> {
+        on_lanes(self.nets.lanes_mut(), &mut self.search_crops, &mut self.times, jobs, f)
     }
 
     /// One update; `t` changes only after every network run succeeded.
@@ -274,21 +355,38 @@ impl NanoTracker {
         let s_x = s_z * INSTANCE as f64 / EXEMPLAR as f64;
         let (tw, th) = (t.w * EXEMPLAR as f64 / s_z, t.h * EXEMPLAR as f64 / s_z);
 
+        // Every backbone pass first (none depends on R's outcome): the current size, then S's other
+        // scales. Scale index i searches a crop of side s_x·step^(i − mid).
+        let n_scales = p.scales.count.max(1);
+        let mid = (n_scales - 1) as f64 / 2.0;
+        let other_scales: Vec<usize> = if n_scales > 1 {
+            (0..n_scales).filter(|&i| (i as f64 - mid).abs() >= 1e-9).collect()
+        } else {
+            Vec::new()
+        };
+        let factor = |i: usize| p.scales.step.powf(i as f64 - mid);
+        let sides: Vec<f64> = std::iter::once(s_x)
+            .chain(other_scales.iter().map(|&i| s_x * factor(i)))
+            .collect();
+        let channels = p.channels;
+        let target: &Target = t;
+        let mut features = self.on_lanes(&sides, |w, &side| search_job(w, frame, target, side, channels))?;
+        let x_scales = features.split_off(1);
+        let Some(x_mid) = features.pop() else {
+            return Err(TrackError::Unavailable("no search features".into()));
+        };
+
         // Middle scale: every angle of the bank in use.
-        let x_mid = self.search_features(frame, t, s_x)?;
         let angle_idx = if p.rotation.enabled {
             let k = p.rotation.per_frame.clamp(1, t.bank.len());
             nearest_angles(&t.bank_angles, 0.0, k)
         } else {
             vec![0]
         };
-        let mut angle_maps = Vec::with_capacity(angle_idx.len());
-        for &a in &angle_idx {
-            let out = self.head(&t.bank[a], &x_mid)?;
-            let tp = Instant::now();
-            angle_maps.push(self.score(&out, tw, th));
-            self.times.post += tp.elapsed();
-        }
+        let outs = self.on_lanes(&angle_idx, |w, &a| head_job(w, &target.bank[a], &x_mid))?;
+        let tp = Instant::now();
+        let angle_maps: Vec<Scored> = outs.iter().map(|out| self.score(out, tw, th)).collect();
+        self.times.post += tp.elapsed();
 
         // R: candidates from Gaussian-averaged angle maps centred on the best few maps.
         let tp = Instant::now();
@@ -349,29 +447,29 @@ impl NanoTracker {
         let mut scale_factor = 1.0;
         let mut win_scored_idx: Option<usize> = None;
         let mut scale_scored: Vec<Option<Scored>> = Vec::new();
-        if p.scales.count > 1 {
-            let n = p.scales.count;
-            let mid = (n - 1) as f64 / 2.0;
+        if n_scales > 1 {
+            let n = n_scales;
+            let z = &t.bank[angle_idx[win_angle]];
+            let mut outs = self.on_lanes(&x_scales, |w, x| head_job(w, z, x))?.into_iter();
+            let tp = Instant::now();
             let mut maps: Vec<Array2<f32>> = Vec::with_capacity(n);
             let mut peaks = Vec::with_capacity(n);
             for i in 0..n {
-                let f = p.scales.step.powf(i as f64 - mid);
+                let f = factor(i);
                 if (i as f64 - mid).abs() < 1e-9 {
                     maps.push(win_map.clone());
                     peaks.push(argmax(win_map.view()).2 as f64);
                     scale_scored.push(None);
                     continue;
                 }
-                let x = self.search_features(frame, t, s_x * f)?;
-                let out = self.head(&t.bank[angle_idx[win_angle]], &x)?;
-                let tp = Instant::now();
+                let Some(out) = outs.next() else {
+                    return Err(TrackError::Unavailable("missing scale head output".into()));
+                };
                 let sc = self.score(&out, tw / f, th / f);
                 peaks.push(argmax(sc.windowed.view()).2 as f64 * p.scales.penalty);
                 maps.push(sc.windowed.clone());
                 scale_scored.push(Some(sc));
-                self.times.post += tp.elapsed();
             }
-            let tp = Instant::now();
             let best = (0..n).max_by(|&a, &b| peaks[a].total_cmp(&peaks[b])).unwrap_or(0);
             let w = gaussian_weights(n, best as f64, p.scales.sigma);
             let views: Vec<ArrayView2<f32>> = maps.iter().map(|m| m.view()).collect();
@@ -505,7 +603,9 @@ impl Tracker for NanoTracker {
             return Err(TrackError::BadFrame(format!("empty frame {c}×{h}×{w}")));
         }
         let mut t = t;
+        let t0 = Instant::now();
         let result = self.track(frame, &mut t);
+        self.times.update += t0.elapsed();
         self.target = Some(t);
         self.times.frames += 1;
         result

@@ -1,5 +1,6 @@
 //! The NanoTrack v2 networks run with `tract-onnx`: one backbone file optimised into a 127×127
-//! template plan and a 255×255 search plan, plus the correlation/box head, with reusable states.
+//! template plan and a 255×255 search plan, plus the correlation/box head, run
+//! through reusable states grouped in lanes (one per thread when passes run in parallel).
 
 use std::path::{Path, PathBuf};
 
@@ -43,16 +44,30 @@ pub enum BackboneError {
 type Plan = Arc<TypedRunnableModel>;
 type State = TypedSimpleState;
 
-/// The three optimised plans and one reusable run state each.
-pub struct Networks {
-    template: State,
+/// One lane of work: a search-backbone state and a head state. Lanes share the optimised plans;
+/// each runs on its own thread when passes run in parallel.
+pub struct Lane {
     search: State,
     head: State,
 }
 
+/// The optimised plans: template backbone, and one or more [`Lane`]s (search backbone and head).
+pub struct Networks {
+    template: State,
+    search_plan: Plan,
+    head_plan: Plan,
+    backbone_path: PathBuf,
+    head_path: PathBuf,
+    lanes: Vec<Lane>,
+}
+
 impl std::fmt::Debug for Networks {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("Networks { nanotrack v2: template 127, search 255, head }")
+        write!(
+            f,
+            "Networks {{ nanotrack v2: template 127, search 255, head; {} lane(s) }}",
+            self.lanes.len()
+        )
     }
 }
 
@@ -65,7 +80,9 @@ pub struct HeadOutput {
     pub loc: Array3<f32>,
 }
 
-fn load_plan(path: &Path, input: Option<[usize; 4]>) -> Result<Plan, BackboneError> {
+/// Loads `path` with every input's shape fixed (`with_ignore_value_info`: the file's declared
+/// 255×255 input would otherwise clash with the 127×127 template plan) and optimises it.
+fn load_plan(path: &Path, inputs: &[[usize; 4]]) -> Result<Plan, BackboneError> {
     let err = |e: TractError| BackboneError::Load {
         path: path.to_path_buf(),
         message: format!("{e:#}"),
@@ -74,25 +91,20 @@ fn load_plan(path: &Path, input: Option<[usize; 4]>) -> Result<Plan, BackboneErr
         .with_ignore_value_info(true)
         .model_for_path(path)
         .map_err(err)?;
-    if let Some(shape) = input {
+    for (k, shape) in inputs.iter().enumerate() {
         model = model
-            .with_input_fact(0, InferenceFact::dt_shape(f32::datum_type(), shape))
-            .map_err(err)?;
-    } else {
-        model = model
-            .with_input_fact(
-                0,
-                InferenceFact::dt_shape(f32::datum_type(), [1, CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS]),
-            )
-            .map_err(err)?
-            .with_input_fact(
-                1,
-                InferenceFact::dt_shape(f32::datum_type(), [1, CHANNELS, SCORE_CELLS, SCORE_CELLS]),
-            )
+            .with_input_fact(k, InferenceFact::dt_shape(f32::datum_type(), *shape))
             .map_err(err)?;
     }
     model.into_optimized().map_err(err)?.into_runnable().map_err(err)
 }
+
+/// Input shapes of the head (batch 1: a batch-`n` plan, with the head's literal batch of 1 in its
+/// `Reshape` targets turned into 0, ran 1.6× slower than `n` single runs, see `benches/backbone.rs`).
+const HEAD_INPUTS: [[usize; 4]; 2] = [
+    [1, CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS],
+    [1, CHANNELS, SCORE_CELLS, SCORE_CELLS],
+];
 
 fn spawn(plan: &Plan, path: &Path) -> Result<State, BackboneError> {
     plan.spawn().map_err(|e| BackboneError::Load {
@@ -113,33 +125,104 @@ fn check_shape(stage: &'static str, got: &[usize], expected: &[usize]) -> Result
     }
 }
 
-fn tensor(stage: &'static str, data: ArrayView3<f32>) -> Result<TValue, BackboneError> {
-    let (c, h, w) = data.dim();
-    let contiguous = data.as_standard_layout();
-    let slice = contiguous.as_slice().ok_or(BackboneError::Inference {
+fn inference(stage: &'static str) -> impl Fn(TractError) -> BackboneError {
+    move |e| BackboneError::Inference {
         stage,
-        message: "input is not contiguous".into(),
-    })?;
-    Tensor::from_shape(&[1, c, h, w], slice)
-        .map(TValue::from)
-        .map_err(|e| BackboneError::Inference {
-            stage,
-            message: format!("{e:#}"),
-        })
+        message: format!("{e:#}"),
+    }
 }
 
-fn output3(stage: &'static str, v: &TValue, expected: [usize; 3]) -> Result<Array3<f32>, BackboneError> {
+/// Stacks `items` (each of shape `shape`, checked) into one `(n, c, h, w)` tensor.
+fn stack(stage: &'static str, items: &[ArrayView3<f32>], shape: [usize; 3]) -> Result<TValue, BackboneError> {
+    let per = shape.iter().product::<usize>();
+    let mut data = Vec::with_capacity(per * items.len());
+    for item in items {
+        check_shape(stage, item.shape(), &shape)?;
+        match item.as_slice() {
+            Some(s) => data.extend_from_slice(s),
+            None => data.extend(item.iter().copied()),
+        }
+    }
+    Tensor::from_shape(&[items.len(), shape[0], shape[1], shape[2]], &data)
+        .map(TValue::from)
+        .map_err(inference(stage))
+}
+
+/// Splits a `(n, c, h, w)` output into `n` arrays of shape `expected`.
+fn unstack(stage: &'static str, v: &TValue, n: usize, expected: [usize; 3]) -> Result<Vec<Array3<f32>>, BackboneError> {
     let inf = |message: String| BackboneError::Inference { stage, message };
     let view = v.to_plain_array_view::<f32>().map_err(|e| inf(format!("{e:#}")))?;
     let shape = view.shape().to_vec();
-    if shape != [1, expected[0], expected[1], expected[2]] {
-        return Err(inf(format!("output shape {shape:?}, expected [1, {expected:?}]")));
+    if shape != [n, expected[0], expected[1], expected[2]] {
+        return Err(inf(format!("output shape {shape:?}, expected [{n}, {expected:?}]")));
     }
-    Array3::from_shape_vec(expected, view.iter().copied().collect()).map_err(|e| inf(e.to_string()))
+    let per = expected.iter().product::<usize>();
+    let flat: Vec<f32> = match view.as_slice() {
+        Some(s) => s.to_vec(),
+        None => view.iter().copied().collect(),
+    };
+    flat.chunks_exact(per)
+        .map(|c| Array3::from_shape_vec(expected, c.to_vec()).map_err(|e| inf(e.to_string())))
+        .collect()
+}
+
+/// Runs `state` on `inputs` and splits its outputs (template/search features or head maps).
+fn run_state(stage: &'static str, state: &mut State, inputs: TVec<TValue>) -> Result<TVec<TValue>, BackboneError> {
+    state.run(inputs).map_err(inference(stage))
+}
+
+fn head_outputs(out: &TVec<TValue>, n: usize) -> Result<Vec<HeadOutput>, BackboneError> {
+    if out.len() != 2 {
+        return Err(BackboneError::Inference {
+            stage: "head",
+            message: format!("{} outputs, expected 2", out.len()),
+        });
+    }
+    let cls = unstack("head", &out[0], n, [2, SCORE_CELLS, SCORE_CELLS])?;
+    let loc = unstack("head", &out[1], n, [4, SCORE_CELLS, SCORE_CELLS])?;
+    Ok(cls
+        .into_iter()
+        .zip(loc)
+        .map(|(cls, loc)| HeadOutput { cls, loc })
+        .collect())
+}
+
+fn first_features(stage: &'static str, out: TVec<TValue>, cells: usize) -> Result<Array3<f32>, BackboneError> {
+    let first = out.first().ok_or(BackboneError::Inference {
+        stage,
+        message: "no output".into(),
+    })?;
+    unstack(stage, first, 1, [CHANNELS, cells, cells])?
+        .pop()
+        .ok_or(BackboneError::Inference {
+            stage,
+            message: "empty output".into(),
+        })
+}
+
+impl Lane {
+    /// Search features `(48, 16, 16)` of a `(3, 255, 255)` crop (raw 0–255, network channel order).
+    pub fn search_features(&mut self, crop: ArrayView3<f32>) -> Result<Array3<f32>, BackboneError> {
+        let input = stack("search", &[crop], [3, INSTANCE, INSTANCE])?;
+        let out = run_state("search", &mut self.search, tvec![input])?;
+        first_features("search", out, SCORE_CELLS)
+    }
+
+    /// Runs the head on template features `(48, 8, 8)` and search features `(48, 16, 16)`.
+    pub fn head(&mut self, template: ArrayView3<f32>, search: ArrayView3<f32>) -> Result<HeadOutput, BackboneError> {
+        let z = stack("head", &[template], [CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS])?;
+        let x = stack("head", &[search], [CHANNELS, SCORE_CELLS, SCORE_CELLS])?;
+        let out = run_state("head", &mut self.head, tvec![z, x])?;
+        head_outputs(&out, 1)?.pop().ok_or(BackboneError::Inference {
+            stage: "head",
+            message: "empty output".into(),
+        })
+    }
 }
 
 impl Networks {
-    /// Loads and optimises the backbone (twice: 127 and 255 inputs) and the head from `dir`.
+    /// Loads and optimises the backbone (twice: 127 and 255 inputs) and the head from `dir`, with
+    /// one [`Lane`].
     pub fn load(dir: &Path) -> Result<Self, BackboneError> {
         if !dir.is_dir() {
             return Err(BackboneError::MissingDir(dir.to_path_buf()));
@@ -150,70 +233,59 @@ impl Networks {
                 return Err(BackboneError::MissingFile(f.clone()));
             }
         }
-        let template = load_plan(&bb, Some([1, 3, EXEMPLAR, EXEMPLAR]))?;
-        let search = load_plan(&bb, Some([1, 3, INSTANCE, INSTANCE]))?;
-        let head = load_plan(&hd, None)?;
-        Ok(Self {
+        let template = load_plan(&bb, &[[1, 3, EXEMPLAR, EXEMPLAR]])?;
+        let search_plan = load_plan(&bb, &[[1, 3, INSTANCE, INSTANCE]])?;
+        let head_plan = load_plan(&hd, &HEAD_INPUTS)?;
+        let mut nets = Self {
             template: spawn(&template, &bb)?,
-            search: spawn(&search, &bb)?,
-            head: spawn(&head, &hd)?,
+            search_plan,
+            head_plan,
+            backbone_path: bb,
+            head_path: hd,
+            lanes: Vec::new(),
+        };
+        nets.set_lanes(1)?;
+        Ok(nets)
+    }
+
+    /// Makes `n ≥ 1` lanes (new ones share the plans).
+    pub fn set_lanes(&mut self, n: usize) -> Result<(), BackboneError> {
+        self.lanes.truncate(n.max(1));
+        while self.lanes.len() < n.max(1) {
+            self.lanes.push(Lane {
+                search: spawn(&self.search_plan, &self.backbone_path)?,
+                head: spawn(&self.head_plan, &self.head_path)?,
+            });
+        }
+        Ok(())
+    }
+
+    /// The lanes (at least one).
+    pub fn lanes_mut(&mut self) -> &mut [Lane] {
+        &mut self.lanes
+    }
+
+    fn lane0(&mut self) -> Result<&mut Lane, BackboneError> {
+        self.lanes.first_mut().ok_or(BackboneError::Inference {
+            stage: "search",
+            message: "no lane".into(),
         })
     }
 
     /// Template features `(48, 8, 8)` of a `(3, 127, 127)` crop (raw 0–255, network channel order).
     pub fn template_features(&mut self, crop: ArrayView3<f32>) -> Result<Array3<f32>, BackboneError> {
-        check_shape("template", crop.shape(), &[3, EXEMPLAR, EXEMPLAR])?;
-        let out = self
-            .template
-            .run(tvec![tensor("template", crop)?])
-            .map_err(|e| BackboneError::Inference {
-                stage: "template",
-                message: format!("{e:#}"),
-            })?;
-        let first = out.first().ok_or(BackboneError::Inference {
-            stage: "template",
-            message: "no output".into(),
-        })?;
-        output3("template", first, [CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS])
+        let input = stack("template", &[crop], [3, EXEMPLAR, EXEMPLAR])?;
+        let out = run_state("template", &mut self.template, tvec![input])?;
+        first_features("template", out, TEMPLATE_CELLS)
     }
 
-    /// Search features `(48, 16, 16)` of a `(3, 255, 255)` crop (raw 0–255, network channel order).
+    /// Search features on the first lane (see [`Lane::search_features`]).
     pub fn search_features(&mut self, crop: ArrayView3<f32>) -> Result<Array3<f32>, BackboneError> {
-        check_shape("search", crop.shape(), &[3, INSTANCE, INSTANCE])?;
-        let out = self
-            .search
-            .run(tvec![tensor("search", crop)?])
-            .map_err(|e| BackboneError::Inference {
-                stage: "search",
-                message: format!("{e:#}"),
-            })?;
-        let first = out.first().ok_or(BackboneError::Inference {
-            stage: "search",
-            message: "no output".into(),
-        })?;
-        output3("search", first, [CHANNELS, SCORE_CELLS, SCORE_CELLS])
+        self.lane0()?.search_features(crop)
     }
 
-    /// Runs the head on template features `(48, 8, 8)` and search features `(48, 16, 16)`.
+    /// The head on the first lane (see [`Lane::head`]).
     pub fn head(&mut self, template: ArrayView3<f32>, search: ArrayView3<f32>) -> Result<HeadOutput, BackboneError> {
-        check_shape("head", template.shape(), &[CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS])?;
-        check_shape("head", search.shape(), &[CHANNELS, SCORE_CELLS, SCORE_CELLS])?;
-        let out = self
-            .head
-            .run(tvec![tensor("head", template)?, tensor("head", search)?])
-            .map_err(|e| BackboneError::Inference {
-                stage: "head",
-                message: format!("{e:#}"),
-            })?;
-        if out.len() != 2 {
-            return Err(BackboneError::Inference {
-                stage: "head",
-                message: format!("{} outputs, expected 2", out.len()),
-            });
-        }
-        Ok(HeadOutput {
-            cls: output3("head", &out[0], [2, SCORE_CELLS, SCORE_CELLS])?,
-            loc: output3("head", &out[1], [4, SCORE_CELLS, SCORE_CELLS])?,
-        })
+        self.lane0()?.head(template, search)
     }
 }

@@ -112,6 +112,10 @@ pub struct NanoParams {
     pub scales: ScaleParams,
     /// R: rotated template bank, rotated output.
     pub rotation: RotationParams,
+    /// Network lanes: a frame's independent passes (S's backbone passes, R's head passes, S's head
+    /// passes) are spread over this many reusable network states, run in parallel on rayon's pool
+    /// when above 1. The estimates are the same for every value (1 = all passes in turn).
+    pub lanes: usize,
 }
 
 impl Default for NanoParams {
@@ -126,6 +130,7 @@ impl Default for NanoParams {
             displacement: None,
             scales: ScaleParams::default(),
             rotation: RotationParams::default(),
+            lanes: 2,
         }
     }
 }

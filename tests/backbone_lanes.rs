@@ -1,0 +1,83 @@
+//! Parallel network lanes change nothing but the speed: backbone passes on a second lane or on a
+//! rayon thread give the same features bit for bit, and `nano-dsr`'s estimates are identical for
+//! every lane count and every rayon pool size.
+#![cfg(feature = "backbone")]
+
+mod backbone_common;
+
+use backbone_common::model_dir;
+use ndarray::Array3;
+use rotrack::backbone::nano::NanoTracker;
+use rotrack::backbone::network::Networks;
+use rotrack::geometry::RotatedRect;
+use rotrack::synth::{SynthConfig, generate};
+use rotrack::tracking::Tracker;
+use rotrack::tracking::nano::preset;
+
+fn pattern(side: usize, seed: usize) -> Array3<f32> {
+    Array3::from_shape_fn((3, side, side), |(c, i, j)| {
+        ((i * 7 + j * 13 + c * 50 + (i * j) % 31 + seed * 37) % 256) as f32
+    })
+}
+
+#[test]
+fn second_lane_and_threads_give_identical_features() {
+    let Some(dir) = model_dir() else { return };
+    let mut nets = Networks::load(&dir).expect("networks load");
+    nets.set_lanes(2).unwrap();
+    assert_eq!(nets.lanes_mut().len(), 2);
+    let (a, b) = (pattern(255, 1), pattern(255, 2));
+    let seq = (
+        nets.search_features(a.view()).unwrap(),
+        nets.search_features(b.view()).unwrap(),
+    );
+    let (l0, l1) = nets.lanes_mut().split_at_mut(1);
+    let par = rayon::join(
+        || l0[0].search_features(a.view()).unwrap(),
+        || l1[0].search_features(b.view()).unwrap(),
+    );
+    assert_eq!(
+        seq, par,
+        "parallel lanes must reproduce the sequential features bit for bit"
+    );
+    nets.set_lanes(1).unwrap();
+    assert_eq!(nets.lanes_mut().len(), 1);
+}
+
+/// `nano-dsr`'s regions over the first frames of the rotating synthetic sequence with `lanes`
+/// lanes, inside a rayon pool of `threads` threads.
+fn regions(dir: &std::path::Path, lanes: usize, threads: usize) -> Vec<RotatedRect> {
+    let mut params = preset("nano-dsr").expect("preset exists");
+    params.model_dir = Some(dir.to_path_buf());
+    params.lanes = lanes;
+    let mut cfg = SynthConfig::rotating();
+    cfg.frames = 12;
+    let seq = generate(&cfg);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mut tracker = NanoTracker::new(params).expect("tracker builds");
+        let mut out = vec![tracker.initialize(&seq.frame(0), seq.truth(0)).unwrap().region];
+        for t in 1..seq.len() {
+            out.push(tracker.update(&seq.frame(t)).unwrap().region);
+        }
+        let times = tracker.stage_times();
+        assert_eq!(times.frames as usize, seq.len() - 1);
+        // nano-dsr: 3 backbone passes (S) and 5 + 2 head passes (R's angles, S's scales) a frame.
+        assert_eq!(times.backbone_runs, 3 * times.frames);
+        assert_eq!(times.head_runs, 7 * times.frames);
+        out
+    })
+}
+
+#[test]
+fn nano_dsr_estimates_do_not_depend_on_lanes_or_threads() {
+    let Some(dir) = model_dir() else { return };
+    let reference = regions(&dir, 1, 1);
+    for (lanes, threads) in [(2, 1), (2, 2), (3, 2), (2, 4)] {
+        assert_eq!(
+            regions(&dir, lanes, threads),
+            reference,
+            "{lanes} lanes on {threads} threads differ from 1 lane"
+        );
+    }
+}
