@@ -1,7 +1,8 @@
 //! Measurement on real VOT-layout sequences (ignored by default; needs the models and the data):
 //! `ROTRACK_SEQUENCES=../shared/data/sequences cargo test --release --features backbone
 //! --test backbone_devset -- --ignored --nocapture`. Prints mean IoU, zero-overlap frames and the
-//! per-stage cost for each preset (`ROTRACK_PRESETS`, comma-separated; a `+rgb` suffix feeds RGB).
+//! per-stage cost for each preset (`ROTRACK_PRESETS`, comma-separated; a `+rgb` suffix feeds RGB,
+//! `@key=value;...` overrides `nano.*` parameters).
 #![cfg(feature = "backbone")]
 
 mod backbone_common;
@@ -15,6 +16,7 @@ use rotrack::geometry::{Point, Rect, RotatedRect};
 use rotrack::tracking::Tracker;
 use rotrack::tracking::nano::ChannelOrder;
 use rotrack::tracking::nano::{NanoParams, preset};
+use rotrack::tracking::params::Params;
 
 fn env_path(var: &str, default: &str) -> PathBuf {
     std::env::var_os(var)
@@ -35,12 +37,21 @@ fn parse_gt(line: &str) -> Option<RotatedRect> {
     }
 }
 
+/// `name` is a preset, optionally with `+rgb` and then `@key=value;key=value` overrides of the
+/// `nano.*` parameters (e.g. `nano-dsr@scales.passes=false;rotation.per_frame=3`).
 fn params_for(name: &str, models: &Path) -> Option<NanoParams> {
+    let (name, overrides) = name.split_once('@').unwrap_or((name, ""));
     let (base, rgb) = match name.strip_suffix("+rgb") {
         Some(b) => (b, true),
         None => (name, false),
     };
-    let mut p = preset(base)?;
+    preset(base)?;
+    let mut all = Params::preset(base).ok()?;
+    for kv in overrides.split(';').filter(|s| !s.is_empty()) {
+        let (k, v) = kv.split_once('=')?;
+        all.set(&format!("nano.{k}"), v).unwrap_or_else(|e| panic!("{kv}: {e}"));
+    }
+    let mut p = all.nano;
     p.model_dir = Some(models.to_path_buf());
     if rgb {
         p.channels = ChannelOrder::Rgb;
@@ -85,6 +96,8 @@ fn devset_mean_iou_per_preset() {
     for name in presets.split(',') {
         let params = params_for(name, &models).unwrap_or_else(|| panic!("unknown preset {name}"));
         let (mut total, mut frames, mut zero) = (0.0, 0usize, 0usize);
+        // Sequences annotated with 4-point polygons (the rotated ones).
+        let (mut rot_total, mut rot_frames) = (0.0, 0usize);
         let mut times = rotrack::backbone::nano::StageTimes::default();
         let mut wall = 0.0;
         for seq in &seqs {
@@ -131,10 +144,22 @@ fn devset_mean_iou_per_preset() {
             );
             total += s_total;
             frames += s_frames;
+            let polygon_gt = std::fs::read_to_string(dir.join("groundtruth.txt"))
+                .ok()
+                .and_then(|t| t.lines().next().map(|l| l.split(',').count() == 8))
+                .unwrap_or(false);
+            if polygon_gt {
+                rot_total += s_total;
+                rot_frames += s_frames;
+            }
         }
         let n = times.frames.max(1) as f64;
         let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3 / n;
         let mean = total / frames.max(1) as f64;
+        eprintln!(
+            "{name:>12} POLYGON-GT mean IoU {:.4} over {rot_frames} frames",
+            rot_total / rot_frames.max(1) as f64
+        );
         eprintln!(
             "{name:>12} ALL mean IoU {mean:.4} over {frames} frames, {zero} zero-overlap frames; per frame: crop {:.2} ms, backbone {:.2} ms ({:.1} runs), head {:.2} ms ({:.1} runs), post {:.2} ms, update {:.2} ms (tracker wall {:.2} ms)",
             ms(times.crop),

@@ -359,7 +359,7 @@ impl NanoTracker {
         // scales. Scale index i searches a crop of side s_x·step^(i − mid).
         let n_scales = p.scales.count.max(1);
         let mid = (n_scales - 1) as f64 / 2.0;
-        let other_scales: Vec<usize> = if n_scales > 1 {
+        let other_scales: Vec<usize> = if n_scales > 1 && p.scales.passes {
             (0..n_scales).filter(|&i| (i as f64 - mid).abs() >= 1e-9).collect()
         } else {
             Vec::new()
@@ -386,6 +386,7 @@ impl NanoTracker {
         let outs = self.on_lanes(&angle_idx, |w, &a| head_job(w, &target.bank[a], &x_mid))?;
         let tp = Instant::now();
         let angle_maps: Vec<Scored> = outs.iter().map(|out| self.score(out, tw, th)).collect();
+        let angle_outs = outs;
         self.times.post += tp.elapsed();
 
         // R: candidates from Gaussian-averaged angle maps centred on the best few maps.
@@ -444,13 +445,23 @@ impl NanoTracker {
         self.times.post += tp.elapsed();
 
         // S: other scales with the winning template; Gaussian fusion centred on the best scale.
+        // With `scales.passes` off, the scales are size hypotheses: the winning angle's head output
+        // rescored (penalty) for a target `step^k` times the current size; boxes stay in the one crop.
         let mut scale_factor = 1.0;
         let mut win_scored_idx: Option<usize> = None;
         let mut scale_scored: Vec<Option<Scored>> = Vec::new();
         if n_scales > 1 {
             let n = n_scales;
             let z = &t.bank[angle_idx[win_angle]];
-            let mut outs = self.on_lanes(&x_scales, |w, x| head_job(w, z, x))?.into_iter();
+            let mut outs = if p.scales.passes {
+                self.on_lanes(&x_scales, |w, x| head_job(w, z, x))?
+            } else {
+                let out = angle_outs
+                    .get(win_angle)
+                    .ok_or_else(|| TrackError::Unavailable("missing angle head output".into()))?;
+                vec![out.clone(); n - 1]
+            }
+            .into_iter();
             let tp = Instant::now();
             let mut maps: Vec<Array2<f32>> = Vec::with_capacity(n);
             let mut peaks = Vec::with_capacity(n);
@@ -477,7 +488,9 @@ impl NanoTracker {
             fuse_maps(&views, &w, &mut fused);
             win_map = fused;
             if (best as f64 - mid).abs() > 1e-9 {
-                scale_factor = p.scales.step.powf(best as f64 - mid);
+                if p.scales.passes {
+                    scale_factor = p.scales.step.powf(best as f64 - mid);
+                }
                 win_scored_idx = Some(best);
             }
             self.times.post += tp.elapsed();

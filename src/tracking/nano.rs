@@ -27,6 +27,10 @@ pub struct ScaleParams {
     pub penalty: f64,
     /// Gaussian σ of the fusion, in scale-index units (authors' code: 0.4).
     pub sigma: f64,
+    /// Whether every scale is its own search crop with a backbone and a head pass (the paper's S).
+    /// Off, the scales are size hypotheses on the middle pass: its head output is rescored with
+    /// the scale/aspect penalty of a target `step^k` times the current size, at no network cost.
+    pub passes: bool,
 }
 
 impl Default for ScaleParams {
@@ -36,6 +40,7 @@ impl Default for ScaleParams {
             step: 1.0375,
             penalty: 0.9745,
             sigma: 0.4,
+            passes: true,
         }
     }
 }
