@@ -44,12 +44,13 @@ fn second_lane_and_threads_give_identical_features() {
     assert_eq!(nets.lanes_mut().len(), 1);
 }
 
-/// `nano-dsr`'s regions over the first frames of the rotating synthetic sequence with `lanes`
-/// lanes, inside a rayon pool of `threads` threads.
-fn regions(dir: &std::path::Path, lanes: usize, threads: usize) -> Vec<RotatedRect> {
+/// Regions of `nano-dsr` (with `scales.passes = passes`) over the first frames of the rotating
+/// synthetic sequence with `lanes` lanes, inside a rayon pool of `threads` threads.
+fn regions(dir: &std::path::Path, passes: bool, lanes: usize, threads: usize) -> Vec<RotatedRect> {
     let mut params = preset("nano-dsr").expect("preset exists");
     params.model_dir = Some(dir.to_path_buf());
     params.lanes = lanes;
+    params.scales.passes = passes;
     let mut cfg = SynthConfig::rotating();
     cfg.frames = 12;
     let seq = generate(&cfg);
@@ -62,9 +63,10 @@ fn regions(dir: &std::path::Path, lanes: usize, threads: usize) -> Vec<RotatedRe
         }
         let times = tracker.stage_times();
         assert_eq!(times.frames as usize, seq.len() - 1);
-        // nano-dsr: 3 backbone passes (S) and 5 + 2 head passes (R's angles, S's scales) a frame.
-        assert_eq!(times.backbone_runs, 3 * times.frames);
-        assert_eq!(times.head_runs, 7 * times.frames);
+        // R: 5 angles a frame; S with passes: 2 more backbone and head passes (the other scales).
+        let (backbone, head) = if passes { (3, 7) } else { (1, 5) };
+        assert_eq!(times.backbone_runs, backbone * times.frames);
+        assert_eq!(times.head_runs, head * times.frames);
         out
     })
 }
@@ -72,12 +74,14 @@ fn regions(dir: &std::path::Path, lanes: usize, threads: usize) -> Vec<RotatedRe
 #[test]
 fn nano_dsr_estimates_do_not_depend_on_lanes_or_threads() {
     let Some(dir) = model_dir() else { return };
-    let reference = regions(&dir, 1, 1);
-    for (lanes, threads) in [(2, 1), (2, 2), (3, 2), (2, 4)] {
-        assert_eq!(
-            regions(&dir, lanes, threads),
-            reference,
-            "{lanes} lanes on {threads} threads differ from 1 lane"
-        );
+    for passes in [true, false] {
+        let reference = regions(&dir, passes, 1, 1);
+        for (lanes, threads) in [(2, 1), (2, 2), (3, 2), (2, 4)] {
+            assert_eq!(
+                regions(&dir, passes, lanes, threads),
+                reference,
+                "scale passes {passes}: {lanes} lanes on {threads} threads differ from 1 lane"
+            );
+        }
     }
 }
