@@ -2,6 +2,8 @@
 //! consistencies as options (its parameters and presets: [`crate::tracking::nano`]).
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Condvar, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 use ndarray::{Array2, Array3, ArrayView2};
@@ -123,6 +125,94 @@ fn on_lanes<J: Sync, R: Send>(
     out.into_iter()
         .map(|r| r.ok_or_else(|| TrackError::Unavailable("a network pass did not run".into())))
         .collect()
+}
+
+/// The search passes of one frame: crops of side `sides[i]` around the target, at its angle.
+struct SearchPasses<'a> {
+    frame: &'a Planar,
+    target: &'a Target,
+    sides: &'a [f64],
+    channels: ChannelOrder,
+}
+
+/// Runs the search passes and then the head on each template of `zs` with the first pass's
+/// features, on the lanes: each lane takes the next pass in that order as it becomes free (a head
+/// pass waits for the first search pass, which is always taken first). Returns the features per
+/// side and the head outputs per template, in order; every pass reads only its inputs, so they do
+/// not depend on which lane ran it.
+fn search_then_heads(
+    lanes: &mut [Lane],
+    crops: &mut [Array3<f32>],
+    times: &mut StageTimes,
+    passes: &SearchPasses,
+    zs: &[&Array3<f32>],
+) -> Result<(Vec<Array3<f32>>, Vec<HeadOutput>), TrackError> {
+    let n_search = passes.sides.len();
+    let total = n_search + zs.len();
+    let features: Vec<OnceLock<Result<Array3<f32>, BackboneError>>> = (0..n_search).map(|_| OnceLock::new()).collect();
+    let heads: Vec<OnceLock<Result<HeadOutput, BackboneError>>> = zs.iter().map(|_| OnceLock::new()).collect();
+    let next = AtomicUsize::new(0);
+    let first_done = (Mutex::new(false), Condvar::new());
+    let work = |w: &mut Worker| {
+        loop {
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            if i >= total {
+                break;
+            }
+            if i < n_search {
+                let r = search_job(w, passes.frame, passes.target, passes.sides[i], passes.channels);
+                let _ = features[i].set(r);
+                if i == 0 {
+                    let (done, cv) = &first_done;
+                    *done.lock().unwrap_or_else(|e| e.into_inner()) = true;
+                    cv.notify_all();
+                }
+            } else {
+                let (done, cv) = &first_done;
+                let mut ready = done.lock().unwrap_or_else(|e| e.into_inner());
+                while !*ready {
+                    ready = cv.wait(ready).unwrap_or_else(|e| e.into_inner());
+                }
+                drop(ready);
+                let r = match features.first().and_then(|f| f.get()) {
+                    Some(Ok(x)) => head_job(w, zs[i - n_search], x),
+                    _ => Err(BackboneError::Inference {
+                        stage: "head",
+                        message: "the search pass failed".into(),
+                    }),
+                };
+                let _ = heads[i - n_search].set(r);
+            }
+        }
+    };
+    let mut workers: Vec<Worker> = lanes
+        .iter_mut()
+        .zip(crops.iter_mut())
+        .map(|(lane, crop)| Worker {
+            lane,
+            crop,
+            times: StageTimes::default(),
+        })
+        .collect();
+    workers.truncate(total.max(1));
+    if workers.len() > 1 {
+        workers.par_iter_mut().for_each(work);
+    } else {
+        workers.iter_mut().for_each(work);
+    }
+    for w in &workers {
+        times.add(&w.times);
+    }
+    let missing = || TrackError::Unavailable("a network pass did not run".into());
+    let features = features
+        .into_iter()
+        .map(|f| f.into_inner().ok_or_else(missing)?.map_err(backbone_err))
+        .collect::<Result<Vec<_>, _>>()?;
+    let heads = heads
+        .into_iter()
+        .map(|h| h.into_inner().ok_or_else(missing)?.map_err(backbone_err))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((features, heads))
 }
 
 /// Crops the search region (side `side` frame pixels around the target, at its angle) into the
@@ -370,20 +460,28 @@ impl NanoTracker {
             .collect();
         let channels = p.channels;
         let target: &Target = t;
-        let mut features = self.on_lanes(&sides, |w, &side| search_job(w, frame, target, side, channels))?;
-        let x_scales = features.split_off(1);
-        let Some(x_mid) = features.pop() else {
-            return Err(TrackError::Unavailable("no search features".into()));
-        };
-
-        // Middle scale: every angle of the bank in use.
+        // Middle scale: every angle of the bank in use. Its head passes start as soon as the middle
+        // search pass is done, while other lanes may still run S's backbone passes.
         let angle_idx = if p.rotation.enabled {
             let k = p.rotation.per_frame.clamp(1, t.bank.len());
             nearest_angles(&t.bank_angles, 0.0, k)
         } else {
             vec![0]
         };
-        let outs = self.on_lanes(&angle_idx, |w, &a| head_job(w, &target.bank[a], &x_mid))?;
+        let zs: Vec<&Array3<f32>> = angle_idx.iter().map(|&a| &target.bank[a]).collect();
+        let (mut features, outs) = search_then_heads(
+            self.nets.lanes_mut(),
+            &mut self.search_crops,
+            &mut self.times,
+            &SearchPasses {
+                frame,
+                target,
+                sides: &sides,
+                channels,
+            },
+            &zs,
+        )?;
+        let x_scales = features.split_off(1);
         let tp = Instant::now();
         let angle_maps: Vec<Scored> = outs.iter().map(|out| self.score(out, tw, th)).collect();
         let angle_outs = outs;
