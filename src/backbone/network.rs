@@ -132,59 +132,38 @@ fn inference(stage: &'static str) -> impl Fn(TractError) -> BackboneError {
     }
 }
 
-/// Stacks `items` (each of shape `shape`, checked) into one `(n, c, h, w)` tensor.
-fn stack(stage: &'static str, items: &[ArrayView3<f32>], shape: [usize; 3]) -> Result<TValue, BackboneError> {
-    let per = shape.iter().product::<usize>();
-    let mut data = Vec::with_capacity(per * items.len());
-    for item in items {
-        check_shape(stage, item.shape(), &shape)?;
-        match item.as_slice() {
-            Some(s) => data.extend_from_slice(s),
-            None => data.extend(item.iter().copied()),
-        }
-    }
-    Tensor::from_shape(&[items.len(), shape[0], shape[1], shape[2]], &data)
+/// `data` (checked to be of shape `shape`) as a `(1, c, h, w)` tensor: one copy, into the
+/// tensor's aligned buffer.
+fn tensor(stage: &'static str, data: ArrayView3<f32>, shape: [usize; 3]) -> Result<TValue, BackboneError> {
+    check_shape(stage, data.shape(), &shape)?;
+    let contiguous = data.as_standard_layout();
+    let slice = contiguous.as_slice().ok_or(BackboneError::Inference {
+        stage,
+        message: "input is not contiguous".into(),
+    })?;
+    Tensor::from_shape(&[1, shape[0], shape[1], shape[2]], slice)
         .map(TValue::from)
         .map_err(inference(stage))
 }
 
-/// Splits a `(n, c, h, w)` output into `n` arrays of shape `expected`.
-fn unstack(stage: &'static str, v: &TValue, n: usize, expected: [usize; 3]) -> Result<Vec<Array3<f32>>, BackboneError> {
+/// A `(1, c, h, w)` output as an array of shape `expected`.
+fn output3(stage: &'static str, v: &TValue, expected: [usize; 3]) -> Result<Array3<f32>, BackboneError> {
     let inf = |message: String| BackboneError::Inference { stage, message };
     let view = v.to_plain_array_view::<f32>().map_err(|e| inf(format!("{e:#}")))?;
     let shape = view.shape().to_vec();
-    if shape != [n, expected[0], expected[1], expected[2]] {
-        return Err(inf(format!("output shape {shape:?}, expected [{n}, {expected:?}]")));
+    if shape != [1, expected[0], expected[1], expected[2]] {
+        return Err(inf(format!("output shape {shape:?}, expected [1, {expected:?}]")));
     }
-    let per = expected.iter().product::<usize>();
     let flat: Vec<f32> = match view.as_slice() {
         Some(s) => s.to_vec(),
         None => view.iter().copied().collect(),
     };
-    flat.chunks_exact(per)
-        .map(|c| Array3::from_shape_vec(expected, c.to_vec()).map_err(|e| inf(e.to_string())))
-        .collect()
+    Array3::from_shape_vec(expected, flat).map_err(|e| inf(e.to_string()))
 }
 
-/// Runs `state` on `inputs` and splits its outputs (template/search features or head maps).
+/// Runs `state` on `inputs`.
 fn run_state(stage: &'static str, state: &mut State, inputs: TVec<TValue>) -> Result<TVec<TValue>, BackboneError> {
     state.run(inputs).map_err(inference(stage))
-}
-
-fn head_outputs(out: &TVec<TValue>, n: usize) -> Result<Vec<HeadOutput>, BackboneError> {
-    if out.len() != 2 {
-        return Err(BackboneError::Inference {
-            stage: "head",
-            message: format!("{} outputs, expected 2", out.len()),
-        });
-    }
-    let cls = unstack("head", &out[0], n, [2, SCORE_CELLS, SCORE_CELLS])?;
-    let loc = unstack("head", &out[1], n, [4, SCORE_CELLS, SCORE_CELLS])?;
-    Ok(cls
-        .into_iter()
-        .zip(loc)
-        .map(|(cls, loc)| HeadOutput { cls, loc })
-        .collect())
 }
 
 fn first_features(stage: &'static str, out: TVec<TValue>, cells: usize) -> Result<Array3<f32>, BackboneError> {
@@ -192,30 +171,31 @@ fn first_features(stage: &'static str, out: TVec<TValue>, cells: usize) -> Resul
         stage,
         message: "no output".into(),
     })?;
-    unstack(stage, first, 1, [CHANNELS, cells, cells])?
-        .pop()
-        .ok_or(BackboneError::Inference {
-            stage,
-            message: "empty output".into(),
-        })
+    output3(stage, first, [CHANNELS, cells, cells])
 }
 
 impl Lane {
     /// Search features `(48, 16, 16)` of a `(3, 255, 255)` crop (raw 0–255, network channel order).
     pub fn search_features(&mut self, crop: ArrayView3<f32>) -> Result<Array3<f32>, BackboneError> {
-        let input = stack("search", &[crop], [3, INSTANCE, INSTANCE])?;
+        let input = tensor("search", crop, [3, INSTANCE, INSTANCE])?;
         let out = run_state("search", &mut self.search, tvec![input])?;
         first_features("search", out, SCORE_CELLS)
     }
 
     /// Runs the head on template features `(48, 8, 8)` and search features `(48, 16, 16)`.
     pub fn head(&mut self, template: ArrayView3<f32>, search: ArrayView3<f32>) -> Result<HeadOutput, BackboneError> {
-        let z = stack("head", &[template], [CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS])?;
-        let x = stack("head", &[search], [CHANNELS, SCORE_CELLS, SCORE_CELLS])?;
+        let z = tensor("head", template, [CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS])?;
+        let x = tensor("head", search, [CHANNELS, SCORE_CELLS, SCORE_CELLS])?;
         let out = run_state("head", &mut self.head, tvec![z, x])?;
-        head_outputs(&out, 1)?.pop().ok_or(BackboneError::Inference {
-            stage: "head",
-            message: "empty output".into(),
+        if out.len() != 2 {
+            return Err(BackboneError::Inference {
+                stage: "head",
+                message: format!("{} outputs, expected 2", out.len()),
+            });
+        }
+        Ok(HeadOutput {
+            cls: output3("head", &out[0], [2, SCORE_CELLS, SCORE_CELLS])?,
+            loc: output3("head", &out[1], [4, SCORE_CELLS, SCORE_CELLS])?,
         })
     }
 }
@@ -274,7 +254,7 @@ impl Networks {
 
     /// Template features `(48, 8, 8)` of a `(3, 127, 127)` crop (raw 0–255, network channel order).
     pub fn template_features(&mut self, crop: ArrayView3<f32>) -> Result<Array3<f32>, BackboneError> {
-        let input = stack("template", &[crop], [3, EXEMPLAR, EXEMPLAR])?;
+        let input = tensor("template", crop, [3, EXEMPLAR, EXEMPLAR])?;
         let out = run_state("template", &mut self.template, tvec![input])?;
         first_features("template", out, TEMPLATE_CELLS)
     }
