@@ -5,6 +5,33 @@
 //! inference error, and the backbone's output grid (8×8 for 127 pixels, 16×16 for 255) is not
 //! `H / cell` for any cell size; the learned head (not a Fourier correlation) then compares the
 //! two maps. So [`nano::NanoTracker`] drives [`network::Networks`] directly.
+//!
+//! # Cost per frame (measured 2026-12-13 on the shared 2-core machine, load 2.5–3.5: noisy)
+//!
+//! `tests/backbone_devset.rs` on the 20 dev sequences (5911 updates), one lane (`lanes = 1`, every
+//! pass in turn), ms per update; "IoU" is the mean rotated-box IoU, "0-ov." the frames without
+//! overlap, "poly" the mean IoU on the 7 sequences annotated with polygons.
+//!
+//! | preset | crop | backbone (passes) | head (passes) | post | update | IoU | 0-ov. | poly |
+//! |---|---|---|---|---|---|---|---|---|
+//! | `nano` | 1.72 | 9.08 (1) | 3.96 (1) | 0.03 | 14.8 | 0.698 | 199 | 0.725 |
+//! | `nano-d` | 2.12 | 9.40 (1) | 4.16 (1) | 0.05 | 15.8 | 0.695 | 196 | 0.726 |
+//! | `nano-ds` | 4.99 | 23.8 (3) | 9.80 (3) | 0.09 | 38.7 | 0.695 | 208 | 0.725 |
+//! | `nano-r` | 1.62 | 7.89 (1) | 13.5 (5) | 0.12 | 23.1 | 0.668 | 203 | 0.704 |
+//! | `nano-dsr` (R penalty 0.5) | 5.58 | 23.3 (3) | 20.0 (7) | 0.14 | 49.1 | 0.675 | 151 | 0.697 |
+//!
+//! A pass costs about the same in every preset (backbone ≈ 8–9 ms, head ≈ 3 ms at this load;
+//! 3.8 and 1.6 ms idle), so the update is ≈ passes × pass cost: `nano-dsr` is 3 backbone and 7
+//! head passes. What changed it:
+//! - the crop samples the frame through raw slices (bit-identical output): 3.7 → 1.1 ms per
+//!   255² crop (`benches/backbone.rs`, same load);
+//! - `lanes = 2` runs a frame's independent passes on two rayon threads, R's heads starting as
+//!   soon as the middle search pass is done (estimates identical for every lane and thread count,
+//!   `tests/backbone_lanes.rs`);
+//! - measured and not kept: a batch-5 head plan (bit-identical, the head's `Reshape` batch of 1
+//!   turned into 0) took 14.0 ms against 8.9 ms for five single runs, batch 2 6.2 against 3.3;
+//!   S without its passes (`scales.passes = false`, size hypotheses on one pass) lost robustness
+//!   (235 zero-overlap frames against 151; `nano-dr` 190).
 
 pub mod crop;
 pub mod nano;

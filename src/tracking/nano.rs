@@ -71,7 +71,14 @@ pub struct RotationParams {
     pub angle_lr: f64,
     /// Subtracted from the foreground logit margin of every bank angle other than 0 when the angles
     /// are ranked. The learned head scores rotated templates almost alike, so without it noise
-    /// picks the angle each frame and the estimate random-walks on upright objects.
+    /// picks the angle each frame and the estimate random-walks on upright objects. R is what costs
+    /// `nano-dsr` accuracy on upright targets (dev set, `tests/backbone_devset.rs`, mean IoU on the
+    /// 13 sequences with axis-aligned ground truth: `nano` 0.684, `nano-d` 0.678, `nano-ds` 0.679,
+    /// `nano-r` 0.650). `nano-dsr` on the 20 sequences with 0.5 / 1.5 / 2.0: mean IoU 0.675 /
+    /// 0.665 / 0.681, zero-overlap frames 151 / 140 / 105, polygon-annotated 7: 0.697 / 0.691 /
+    /// 0.722 (`nano-r`: 0.668 → 0.685 from 0.5 to 2.0; 1.0 lost Dog1). But 2.0 no longer
+    /// follows a target that keeps turning (synthetic rotating sequence, 2°/frame: `nano-dsr`
+    /// angle error 32.4° against 6.7°, mean IoU 0.713 against 0.867), so the default stays 0.5.
     pub penalty: f64,
 }
 
@@ -144,8 +151,9 @@ impl Default for NanoParams {
 /// (`nano-d`, `nano-ds`, `nano-r`, `nano-dr`, `nano-dsr`). Measured with the side-by-side harness
 /// (`../shared/bench`, OPE success AUC, Dog1, Couple, bicycle, Crossing, car_vot2014, 2133 frames):
 /// `nano` 0.783, `nano-d` 0.776, `nano-ds` 0.777, `nano-r` 0.748, `nano-dsr` 0.741 (OpenCV's
-/// TrackerNano on the same networks: 0.796). R follows rotation (synthetic rotating sequence:
-/// angle error 6.7°) but costs a little on upright OTB-style targets.
+/// TrackerNano on the same networks: 0.796); the dev-set effect of D, S and R is under
+/// [`RotationParams::penalty`]. R follows rotation (synthetic rotating sequence: angle error
+/// 6.7°) but costs a little on upright OTB-style targets.
 pub fn preset(name: &str) -> Option<NanoParams> {
     let plain = NanoParams::default();
     let d = Some(DisplacementParams::default());
