@@ -28,6 +28,11 @@
 //! - `lanes = 2` runs a frame's independent passes on two rayon threads, R's heads starting as
 //!   soon as the middle search pass is done (estimates identical for every lane and thread count,
 //!   `tests/backbone_lanes.rs`);
+//! - through the TraX server (`../shared/bench/harness.py --mode ope`, Bird2, MotorRolling, book,
+//!   tir_horse, 785 updates, load ≈ 1.8, FPS with decoding): `nano-dsr` with `lanes = 1` 30.7 /
+//!   27.1, `lanes = 2` 53.7 (≈ 1.85×); fixed phases (all search passes, then all heads) 44.7 /
+//!   46.0 against 55.8 / 53.5 for R's heads starting early (≈ 1.2×); OpenCV's NanoTrack 221 / 233
+//!   on the same sequences, so `nano-dsr` runs at ≈ 0.24× its speed (10 passes against 2);
 //! - measured and not kept: a batch-5 head plan (bit-identical, the head's `Reshape` batch of 1
 //!   turned into 0) took 14.0 ms against 8.9 ms for five single runs, batch 2 6.2 against 3.3;
 //!   S without its passes (`scales.passes = false`, size hypotheses on one pass) lost robustness
