@@ -28,6 +28,8 @@
 //! - `lanes = 2` runs a frame's independent passes on two rayon threads, R's heads starting as
 //!   soon as the middle search pass is done (estimates identical for every lane and thread count,
 //!   `tests/backbone_lanes.rs`);
+//! - `benches/backbone.rs` at load ≈ 1.7: crop 1.16 ms, backbone 3.90 ms, two backbone passes on
+//!   two lanes 4.24 ms, head 1.66 ms, five heads 8.19 ms in turn and 5.08 ms on two lanes;
 //! - through the TraX server (`../shared/bench/harness.py --mode ope`, Bird2, MotorRolling, book,
 //!   tir_horse, 785 updates, load ≈ 1.8, FPS with decoding): `nano-dsr` with `lanes = 1` 30.7 /
 //!   27.1, `lanes = 2` 53.7 (≈ 1.85×); fixed phases (all search passes, then all heads) 44.7 /
