@@ -84,10 +84,6 @@ impl FeatureExtractor for Grey {
         self.cell
     }
 
-    fn band_margin(&self) -> Option<usize> {
-        Some(0)
-    }
-
     /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated.
     fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>) {
         super::ensure_shape(out, (1, patch.dim().1 / self.cell, patch.dim().2 / self.cell));
@@ -149,10 +145,6 @@ impl FeatureExtractor for Lab {
 
     fn cell_size(&self) -> usize {
         self.cell
-    }
-
-    fn band_margin(&self) -> Option<usize> {
-        Some(0)
     }
 
     /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated.

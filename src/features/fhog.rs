@@ -32,10 +32,6 @@ const INSENSITIVE: usize = 9;
 pub const CLIP: f32 = 0.2;
 const EPS: f32 = 1e-4;
 const TEXTURE_WEIGHT: f32 = 0.2357;
-/// Cell rows of context that make a band's cells exact: a cell's histogram takes pixels up to one
-/// cell away (whose gradients need one more pixel row), and its normalisation takes the
-/// histograms of the neighbouring cells.
-pub const BAND_MARGIN: usize = 2;
 
 /// The FHOG extractor; keeps its scratch buffers between calls.
 #[derive(Debug, Clone)]
@@ -215,10 +211,6 @@ impl FeatureExtractor for Fhog {
 
     fn cell_size(&self) -> usize {
         self.cell
-    }
-
-    fn band_margin(&self) -> Option<usize> {
-        Some(BAND_MARGIN)
     }
 
     /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated.

@@ -19,11 +19,6 @@ pub trait FeatureExtractor: Send + CloneExtractor {
     /// Extracts the features of `patch` (shape `(C, H, W)`, values `0..=255`, H and W multiples of
     /// the cell size) into `out`, whose shape must be `(channels, H/cell, W/cell)`.
     fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>);
-    /// Cell rows of context above and below a band of rows that make the band's features equal,
-    /// bit for bit, to those of the whole patch (`None`: the features cannot be computed in bands).
-    fn band_margin(&self) -> Option<usize> {
-        None
-    }
 }
 
 /// Copies of an extractor behind a `Box`, for work on another thread; every `Clone` extractor has it.
@@ -125,10 +120,6 @@ impl FeatureExtractor for HandCrafted {
 
     fn cell_size(&self) -> usize {
         self.cfg.cell
-    }
-
-    fn band_margin(&self) -> Option<usize> {
-        Some(if self.cfg.fhog { fhog::BAND_MARGIN } else { 0 })
     }
 
     /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated. Allocates

@@ -24,13 +24,6 @@ const BLOCK: usize = 32;
 /// extra output channels repeat the frame's last channel. An empty frame or a non-finite warp gives
 /// zeros.
 pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
-    let height = out.dim().1;
-    sample_rows_into(frame, warp, height, 0, out);
-}
-
-/// Rows `first .. first + out.dim().1` of the patch of height `height` that [`sample_into`] would
-/// fill, bit for bit the same values (so that a patch can be sampled in bands).
-pub fn sample_rows_into(frame: ArrayView3<f32>, warp: &Warp, height: usize, first: usize, out: &mut Planar) {
     let (ch, fh, fw) = frame.dim();
     let (oc, oh, ow) = out.dim();
     let finite = [warp.cx, warp.cy, warp.angle, warp.scale].iter().all(|v| v.is_finite());
@@ -49,7 +42,7 @@ pub fn sample_rows_into(frame: ArrayView3<f32>, warp: &Warp, height: usize, firs
     let Some(src) = frame.as_slice() else { return };
     let (fplane, oplane) = (fh * fw, oh * ow);
     let (s, c) = warp.angle.sin_cos();
-    let (ox, oy) = ((ow as f64 - 1.0) / 2.0, (height as f64 - 1.0) / 2.0);
+    let (ox, oy) = ((ow as f64 - 1.0) / 2.0, (oh as f64 - 1.0) / 2.0);
     let (maxx, maxy) = ((fw - 1) as f64, (fh - 1) as f64);
     // Frame displacement per output column.
     let (dxj, dyj) = (c * warp.scale, s * warp.scale);
@@ -60,7 +53,7 @@ pub fn sample_rows_into(frame: ArrayView3<f32>, warp: &Warp, height: usize, firs
     let mut step = [(0usize, 0usize); BLOCK];
     let mut frac = [(0f32, 0f32); BLOCK];
     for i in 0..oh {
-        let v = ((first + i) as f64 - oy) * warp.scale;
+        let v = (i as f64 - oy) * warp.scale;
         let u0 = -ox * warp.scale;
         // Frame coordinates of column 0 of this row; column j adds j·(dxj, dyj).
         let (x_row, y_row) = (warp.cx + c * u0 - s * v, warp.cy + s * u0 + c * v);

@@ -38,15 +38,6 @@ pub struct WindowParams {
     pub cells: usize,
     /// Upper bound on the feature grid along either axis (FFT size).
     pub max_cells: usize,
-    /// Horizontal bands in which each window is sampled and its features extracted, as parallel
-    /// tasks (the results are the same for any count; more bands balance a few windows over the
-    /// cores at the cost of some rows sampled twice).
-    #[serde(default = "one_band")]
-    pub bands: usize,
-}
-
-fn one_band() -> usize {
-    1
 }
 
 impl Default for WindowParams {
@@ -55,7 +46,6 @@ impl Default for WindowParams {
             padding: 2.5,
             cells: 36,
             max_cells: 64,
-            bands: 1,
         }
     }
 }
@@ -295,8 +285,6 @@ fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
     match base {
         Base::Siamfc => {
             p.window.padding = 3.0;
-            // Three scale windows a frame: in bands, they spread evenly over two cores.
-            p.window.bands = 2;
             // The full circle (the paper's bank); the authors' code uses ±60° every 10°.
             p.rotation.step_deg = 10.0;
             p.rotation.range_deg = 180.0;

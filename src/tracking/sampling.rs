@@ -1,15 +1,14 @@
 //! The search window shared by both bases: a fixed feature grid sampled in the target's rotated and
 //! scaled frame, its features, their Fourier spectra, and the conversion of grid shifts to frame motion.
 
-use ndarray::{Array3, s};
-use rayon::prelude::*;
+use ndarray::Array3;
 
 use super::params::WindowParams;
 use crate::features::FeatureExtractor;
 use crate::fourier::{C32, Fft2, smooth_size};
 use crate::geometry::Point;
 use crate::imaging::Planar;
-use crate::imaging::warp::{Warp, sample_rows_into};
+use crate::imaging::warp::{Warp, sample_into};
 
 /// Smallest feature grid side.
 const MIN_CELLS: usize = 8;
@@ -27,57 +26,6 @@ pub struct Sampler {
     feat: Array3<f32>,
     fft: Fft2,
     real: Vec<f32>,
-    /// With two or more: the bands in which the window is sampled and its features extracted.
-    bands: Vec<Band>,
-}
-
-/// One horizontal band of the window: its cell rows, the rows sampled around them, and its own
-/// extractor and buffers.
-struct Band {
-    extractor: Box<dyn FeatureExtractor>,
-    /// The band's cell rows `[first, end)` and the first cell row sampled (`first − margin`,
-    /// clipped to the grid).
-    first: usize,
-    end: usize,
-    from: usize,
-    patch: Planar,
-    feat: Array3<f32>,
-}
-
-impl Band {
-    fn duplicate(&self) -> Self {
-        Self {
-            extractor: self.extractor.boxed_clone(),
-            patch: self.patch.clone(),
-            feat: self.feat.clone(),
-            ..*self
-        }
-    }
-}
-
-/// `count` bands of the `gh` cell rows of a grid with `margin` rows of context, or none when the
-/// extractor cannot work in bands or one band would do.
-fn make_bands(extractor: &dyn FeatureExtractor, count: usize, gh: usize, gw: usize, cell: usize) -> Vec<Band> {
-    let Some(margin) = extractor.band_margin() else { return Vec::new() };
-    let count = count.min(gh);
-    if count < 2 {
-        return Vec::new();
-    }
-    (0..count)
-        .map(|b| {
-            let (first, end) = (b * gh / count, (b + 1) * gh / count);
-            let from = first.saturating_sub(margin);
-            let to = (end + margin).min(gh);
-            Band {
-                extractor: extractor.boxed_clone(),
-                first,
-                end,
-                from,
-                patch: Planar::zeros((3, (to - from) * cell, gw * cell)),
-                feat: Array3::zeros((extractor.channels(), to - from, gw)),
-            }
-        })
-        .collect()
 }
 
 impl Sampler {
@@ -110,7 +58,6 @@ impl Sampler {
             feat: Array3::zeros((channels, gh, gw)),
             fft: Fft2::new(gh, gw),
             real: vec![0.0; gh * gw],
-            bands: make_bands(extractor.as_ref(), p.bands, gh, gw, cell),
             extractor,
         }
     }
@@ -127,7 +74,6 @@ impl Sampler {
             feat: self.feat.clone(),
             fft: Fft2::new(self.gh, self.gw),
             real: self.real.clone(),
-            bands: self.bands.iter().map(Band::duplicate).collect(),
         }
     }
 
@@ -184,27 +130,8 @@ impl Sampler {
             angle,
             scale: self.base_scale * scale,
         };
-        let (cell, height) = (self.cell, self.gh * self.cell);
-        if self.bands.is_empty() {
-            sample_rows_into(frame.view(), &warp, height, 0, &mut self.patch);
-            self.extractor.extract(self.patch.view(), &mut self.feat);
-            return &self.feat;
-        }
-        self.bands.par_iter_mut().for_each(|b| {
-            if b.patch.dim().0 != fc {
-                b.patch = Planar::zeros((fc, b.patch.dim().1, b.patch.dim().2));
-            }
-            sample_rows_into(frame.view(), &warp, height, b.from * cell, &mut b.patch);
-            b.extractor.extract(b.patch.view(), &mut b.feat);
-        });
-        // Each band's own rows into the whole window's patch and features.
-        for b in &self.bands {
-            let (skip, rows) = (b.first - b.from, b.end - b.first);
-            self.patch
-                .slice_mut(s![.., b.first * cell..b.end * cell, ..])
-                .assign(&b.patch.slice(s![.., skip * cell..(skip + rows) * cell, ..]));
-            self.feat.slice_mut(s![.., b.first..b.end, ..]).assign(&b.feat.slice(s![.., skip..skip + rows, ..]));
-        }
+        sample_into(frame.view(), &warp, &mut self.patch);
+        self.extractor.extract(self.patch.view(), &mut self.feat);
         &self.feat
     }
 
@@ -287,37 +214,4 @@ pub fn check_frame(frame: &Planar) -> Result<(), super::TrackError> {
 pub fn scale_factors(count: usize, step: f64) -> Vec<f64> {
     let half = (count.max(1) - 1) / 2;
     (0..=2 * half).map(|k| step.powi(k as i32 - half as i32)).collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::features::{FeatureConfig, HandCrafted};
-    use crate::synth::{SynthConfig, generate};
-
-    /// Features and patch of a rotated, scaled window, sampled in `bands` bands.
-    fn sample(bands: usize, cfg: &FeatureConfig, frame: &Planar) -> (Array3<f32>, Planar) {
-        let p = WindowParams { bands, ..WindowParams::default() };
-        let extractor = Box::new(HandCrafted::new(cfg).expect("features"));
-        let mut s = Sampler::new(extractor, 37.0, 23.0, &p);
-        let feat = s.features(frame, Point::new(101.3, 87.6), 0.37, 1.07).clone();
-        (feat, s.patch().clone())
-    }
-
-    #[test]
-    fn bands_give_the_same_features_bit_for_bit() {
-        let frame = generate(&SynthConfig::rotating()).frame(5);
-        for cfg in [
-            FeatureConfig::default(),
-            FeatureConfig { fhog: false, ..FeatureConfig::default() },
-            FeatureConfig { grey: false, colour: false, ..FeatureConfig::default() },
-        ] {
-            let (whole, patch) = sample(1, &cfg, &frame);
-            for bands in [2, 3, 7] {
-                let (feat, banded_patch) = sample(bands, &cfg, &frame);
-                assert_eq!(feat, whole, "{bands} bands, {cfg:?}");
-                assert_eq!(banded_patch, patch, "{bands} bands, {cfg:?}");
-            }
-        }
-    }
 }
