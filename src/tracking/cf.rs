@@ -39,8 +39,6 @@ struct State {
     rotations: Vec<f64>,
     scales: Vec<f64>,
     weights: Vec<f64>,
-    /// The lanes of the current round (reused).
-    ks: Vec<usize>,
 }
 
 /// One search sample: its sampler, spectra, response map and penalised peak.
@@ -122,9 +120,15 @@ pub(crate) fn psr_exclude(gh: usize, gw: usize) -> usize {
     (gh.min(gw) / 8).max(1)
 }
 
-/// Runs the lanes `ks` (in parallel), then keeps the best penalised peak among them in the order
-/// given, preferring the unrotated sampling on ties.
-fn evaluate(st: &mut State, p: &Params, frame: &Planar, ks: &[usize], best: &mut Option<(usize, f64)>) {
+/// Runs the lanes `k` with `pick(k)` (in parallel), then keeps the best penalised peak among them
+/// in lane order, preferring the unrotated sampling on ties.
+fn evaluate(
+    st: &mut State,
+    p: &Params,
+    frame: &Planar,
+    pick: impl Fn(usize) -> bool + Sync,
+    best: &mut Option<(usize, f64)>,
+) {
     let search = Search {
         frame,
         centre: st.centre,
@@ -137,10 +141,9 @@ fn evaluate(st: &mut State, p: &Params, frame: &Planar, ks: &[usize], best: &mut
     st.lanes
         .par_iter_mut()
         .enumerate()
-        .filter(|(k, _)| ks.contains(k))
+        .filter(|(k, _)| pick(*k))
         .for_each(|(_, lane)| lane.run(&search));
-    for &k in ks {
-        let lane = &st.lanes[k];
+    for (k, lane) in st.lanes.iter().enumerate().filter(|(k, _)| pick(*k)) {
         if best.is_none_or(|b| lane.score > b.1 || (lane.score == b.1 && lane.rotation == 0.0)) {
             *best = Some((k, lane.score));
         }
@@ -201,7 +204,6 @@ impl Tracker for CfTracker {
             size: (target.w, target.h),
             displacement,
             weights: Vec::with_capacity(scales.len()),
-            ks: Vec::with_capacity(rotations.len() * scales.len()),
             rotations,
             scales,
         });
@@ -220,18 +222,11 @@ impl Tracker for CfTracker {
         // then the scales at the winning rotation. The best penalised peak wins.
         let fast = p.rotation.scales_at_best_only && nr > 1;
         let mut best: Option<(usize, f64)> = None;
-        let mut ks = std::mem::take(&mut st.ks);
-        ks.clear();
-        ks.extend((0..nr * ns).filter(|k| !fast || k % ns == mid));
-        evaluate(st, p, frame, &ks, &mut best);
-        if fast {
-            if let Some((k, _)) = best {
-                ks.clear();
-                ks.extend((0..ns).filter(|&si| si != mid).map(|si| k / ns * ns + si));
-                evaluate(st, p, frame, &ks, &mut best);
-            }
+        evaluate(st, p, frame, |k| !fast || k % ns == mid, &mut best);
+        if let (true, Some((k, _))) = (fast, best) {
+            let row = k / ns;
+            evaluate(st, p, frame, |j| j / ns == row && j % ns != mid, &mut best);
         }
-        st.ks = ks;
         let Some((k, _)) = best else {
             return Err(TrackError::Unavailable("no response".into()));
         };
