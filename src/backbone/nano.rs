@@ -86,6 +86,21 @@ struct Worker<'a> {
     times: StageTimes,
 }
 
+/// One worker per lane, at most `jobs` of them (and at least one).
+fn workers<'a>(lanes: &'a mut [Lane], crops: &'a mut [Array3<f32>], jobs: usize) -> Vec<Worker<'a>> {
+    let mut workers: Vec<Worker> = lanes
+        .iter_mut()
+        .zip(crops.iter_mut())
+        .map(|(lane, crop)| Worker {
+            lane,
+            crop,
+            times: StageTimes::default(),
+        })
+        .collect();
+    workers.truncate(jobs.max(1));
+    workers
+}
+
 /// Runs `jobs` on the lanes, job `i` on lane `i mod L` (in job order within a lane), and returns
 /// the results in job order. Each job only reads its inputs and its lane's reusable state, so the
 /// results are the same for any lane count and any rayon pool size.
@@ -96,17 +111,8 @@ fn on_lanes<J: Sync, R: Send>(
     jobs: &[J],
     f: impl Fn(&mut Worker, &J) -> Result<R, BackboneError> + Sync,
 ) -> Result<Vec<R>, TrackError> {
-    let mut workers: Vec<Worker> = lanes
-        .iter_mut()
-        .zip(crops.iter_mut())
-        .map(|(lane, crop)| Worker {
-            lane,
-            crop,
-            times: StageTimes::default(),
-        })
-        .collect();
-    let n = workers.len().min(jobs.len()).max(1);
-    workers.truncate(n);
+    let mut workers = workers(lanes, crops, jobs.len());
+    let n = workers.len();
     let run = |(l, w): (usize, &mut Worker)| -> Vec<(usize, Result<R, BackboneError>)> {
         (l..jobs.len()).step_by(n).map(|i| (i, f(w, &jobs[i]))).collect()
     };
@@ -185,16 +191,7 @@ fn search_then_heads(
             }
         }
     };
-    let mut workers: Vec<Worker> = lanes
-        .iter_mut()
-        .zip(crops.iter_mut())
-        .map(|(lane, crop)| Worker {
-            lane,
-            crop,
-            times: StageTimes::default(),
-        })
-        .collect();
-    workers.truncate(total.max(1));
+    let mut workers = workers(lanes, crops, total);
     if workers.len() > 1 {
         workers.par_iter_mut().for_each(work);
     } else {
