@@ -42,7 +42,15 @@ fn backbone(c: &mut Criterion) {
         angle: 0.2,
     };
     c.bench_function("crop 255 rotated", |b| {
-        b.iter(|| crop_into(frame.view(), &spec, [100.0; 3], ChannelOrder::Bgr, &mut crop))
+        b.iter(|| {
+            crop_into(
+                frame.view(),
+                &spec,
+                [100.0; 3],
+                ChannelOrder::Bgr,
+                &mut crop,
+            )
+        })
     });
     let z = nets.template_features(pattern(127).view()).unwrap();
     let xs = pattern(255);
@@ -59,16 +67,30 @@ fn backbone(c: &mut Criterion) {
             )
         })
     });
-    c.bench_function("head", |b| b.iter(|| nets.head(black_box(z.view()), x.view()).unwrap()));
+    c.bench_function("head", |b| {
+        b.iter(|| nets.head(black_box(z.view()), x.view()).unwrap())
+    });
     c.bench_function("head x5", |b| {
-        b.iter(|| (0..5).map(|_| nets.head(z.view(), x.view()).unwrap()).count())
+        b.iter(|| {
+            (0..5)
+                .map(|_| nets.head(z.view(), x.view()).unwrap())
+                .count()
+        })
     });
     c.bench_function("head x5 on 2 parallel lanes", |b| {
         b.iter(|| {
             let (l0, l1) = nets.lanes_mut().split_at_mut(1);
             rayon::join(
-                || (0..3).map(|_| l0[0].head(z.view(), x.view()).unwrap()).count(),
-                || (0..2).map(|_| l1[0].head(z.view(), x.view()).unwrap()).count(),
+                || {
+                    (0..3)
+                        .map(|_| l0[0].head(z.view(), x.view()).unwrap())
+                        .count()
+                },
+                || {
+                    (0..2)
+                        .map(|_| l1[0].head(z.view(), x.view()).unwrap())
+                        .count()
+                },
             )
         })
     });

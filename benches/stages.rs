@@ -59,13 +59,20 @@ fn decode(c: &mut Criterion) {
     for (w, h) in [(640, 480), (1920, 1080)] {
         let bytes = jpeg(&synth_frame(w, h));
         let size = format!("{w}x{h}");
-        assert_eq!(decode_with_image(&bytes), from_bytes(&bytes, "bench").unwrap());
-        g.bench_with_input(BenchmarkId::new("image_crate", &size), &bytes, |b, bytes| {
-            b.iter(|| decode_with_image(black_box(bytes)))
-        });
-        g.bench_with_input(BenchmarkId::new("imaging_decode", &size), &bytes, |b, bytes| {
-            b.iter(|| from_bytes(black_box(bytes), "bench").unwrap())
-        });
+        assert_eq!(
+            decode_with_image(&bytes),
+            from_bytes(&bytes, "bench").unwrap()
+        );
+        g.bench_with_input(
+            BenchmarkId::new("image_crate", &size),
+            &bytes,
+            |b, bytes| b.iter(|| decode_with_image(black_box(bytes))),
+        );
+        g.bench_with_input(
+            BenchmarkId::new("imaging_decode", &size),
+            &bytes,
+            |b, bytes| b.iter(|| from_bytes(black_box(bytes), "bench").unwrap()),
+        );
     }
     g.finish();
 }

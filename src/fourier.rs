@@ -58,7 +58,9 @@ impl Fft2 {
         let col_inv = cp.plan_fft_inverse(h);
         let kw = w / 2 + 1;
         let real_scratch_len = r2c.get_scratch_len().max(c2r.get_scratch_len());
-        let col_scratch_len = col_fwd.get_inplace_scratch_len().max(col_inv.get_inplace_scratch_len());
+        let col_scratch_len = col_fwd
+            .get_inplace_scratch_len()
+            .max(col_inv.get_inplace_scratch_len());
         Self {
             h,
             w,
@@ -96,9 +98,11 @@ impl Fft2 {
         for i in 0..h {
             self.row_in.copy_from_slice(&input[i * w..(i + 1) * w]);
             // Lengths are right by construction, so the transform cannot fail.
-            let _ = self
-                .r2c
-                .process_with_scratch(&mut self.row_in, &mut self.row_spec, &mut self.real_scratch);
+            let _ = self.r2c.process_with_scratch(
+                &mut self.row_in,
+                &mut self.row_spec,
+                &mut self.real_scratch,
+            );
             for (k, v) in self.row_spec.iter().enumerate() {
                 spec[k * h + i] = *v;
             }
@@ -123,9 +127,11 @@ impl Fft2 {
             if w % 2 == 0 {
                 self.row_spec[kw - 1].im = 0.0;
             }
-            let _ = self
-                .c2r
-                .process_with_scratch(&mut self.row_spec, &mut self.row_in, &mut self.real_scratch);
+            let _ = self.c2r.process_with_scratch(
+                &mut self.row_spec,
+                &mut self.row_in,
+                &mut self.real_scratch,
+            );
             for (o, v) in out[i * w..(i + 1) * w].iter_mut().zip(&self.row_in) {
                 *o = v * norm;
             }
@@ -139,14 +145,18 @@ pub fn hann(n: usize) -> Vec<f32> {
         return vec![1.0; n];
     }
     (0..n)
-        .map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos()) as f32)
+        .map(|i| {
+            (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos()) as f32
+        })
         .collect()
 }
 
 /// Row-major `h × w` 2-D Hann window (outer product).
 pub fn hann2(h: usize, w: usize) -> Vec<f32> {
     let (wy, wx) = (hann(h), hann(w));
-    wy.iter().flat_map(|a| wx.iter().map(move |b| a * b)).collect()
+    wy.iter()
+        .flat_map(|a| wx.iter().map(move |b| a * b))
+        .collect()
 }
 
 /// Row-major `h × w` Gaussian label `exp(-(dy² + dx²) / (2σ²))` peaked at the origin (index 0),
@@ -191,7 +201,11 @@ pub fn shift_ramp(h: usize, w: usize, dy: f64, dx: f64, ramp: &mut [Complex32]) 
     for k in 0..kw {
         let px = -tau * k as f64 * dx / w as f64;
         for u in 0..h {
-            let fu = if u <= h / 2 { u as f64 } else { u as f64 - h as f64 };
+            let fu = if u <= h / 2 {
+                u as f64
+            } else {
+                u as f64 - h as f64
+            };
             let ph = px - tau * fu * dy / h as f64;
             if let Some(r) = ramp.get_mut(k * h + u) {
                 *r = Complex32::new(ph.cos() as f32, ph.sin() as f32);
@@ -237,13 +251,22 @@ impl CorrelationFilter {
 
     /// Learns from the spectra of one sample, blending with rate `eta` (the first sample replaces).
     pub fn train(&mut self, spectra: &[Vec<Complex32>], eta: f64) {
-        let eta = if self.trained { eta.clamp(0.0, 1.0) as f32 } else { 1.0 };
+        let eta = if self.trained {
+            eta.clamp(0.0, 1.0) as f32
+        } else {
+            1.0
+        };
         let keep = 1.0 - eta;
         for d in self.den.iter_mut() {
             *d *= keep;
         }
         for (num, x) in self.num.iter_mut().zip(spectra) {
-            for (((n, d), xv), y) in num.iter_mut().zip(self.den.iter_mut()).zip(x).zip(&self.label) {
+            for (((n, d), xv), y) in num
+                .iter_mut()
+                .zip(self.den.iter_mut())
+                .zip(x)
+                .zip(&self.label)
+            {
                 *n = *n * keep + xv.conj() * y * eta;
                 *d += eta * xv.norm_sqr();
             }
@@ -295,7 +318,11 @@ pub fn find_peak(map: &[f32], h: usize, w: usize) -> Peak {
             best = (i, v);
         }
     }
-    let (row, col) = if w == 0 { (0, 0) } else { (best.0 / w, best.0 % w) };
+    let (row, col) = if w == 0 {
+        (0, 0)
+    } else {
+        (best.0 / w, best.0 % w)
+    };
     let at = |i: usize, j: usize| map.get(i * w + j).copied().unwrap_or(0.0) as f64;
     let delta = |l: f64, c: f64, r: f64| {
         let den = l - 2.0 * c + r;
@@ -455,7 +482,8 @@ mod tests {
                 for c in 0..ch {
                     for i in 0..h {
                         for j in 0..w {
-                            d += a[c][i * w + j] as f64 * b[c][((i + ty) % h) * w + (j + tx) % w] as f64;
+                            d += a[c][i * w + j] as f64
+                                * b[c][((i + ty) % h) * w + (j + tx) % w] as f64;
                         }
                     }
                 }
@@ -510,7 +538,10 @@ mod tests {
         f.inverse(&mut resp, &mut r);
         let p = find_peak(&r, h, w);
         let (dy, dx) = p.shift(h, w);
-        assert!((dy - 3.0).abs() < 0.3 && (dx + 2.0).abs() < 0.3, "{dy},{dx}");
+        assert!(
+            (dy - 3.0).abs() < 0.3 && (dx + 2.0).abs() < 0.3,
+            "{dy},{dx}"
+        );
     }
 
     #[test]

@@ -68,12 +68,24 @@ impl Rect {
 
 impl RotatedRect {
     pub fn new(cx: f64, cy: f64, w: f64, h: f64, angle: f64) -> Self {
-        Self { cx, cy, w, h, angle: wrap_angle(angle) }
+        Self {
+            cx,
+            cy,
+            w,
+            h,
+            angle: wrap_angle(angle),
+        }
     }
 
     /// The axis-aligned rotated rect covering the same pixels as a VOT rectangle.
     pub fn from_rect(r: &Rect) -> Self {
-        Self { cx: r.x + (r.w - 1.0) / 2.0, cy: r.y + (r.h - 1.0) / 2.0, w: r.w, h: r.h, angle: 0.0 }
+        Self {
+            cx: r.x + (r.w - 1.0) / 2.0,
+            cy: r.y + (r.h - 1.0) / 2.0,
+            w: r.w,
+            h: r.h,
+            angle: 0.0,
+        }
     }
 
     /// Rotated rect from a polygon. A 4-point polygon keeps its orientation and side lengths
@@ -92,7 +104,12 @@ impl RotatedRect {
                 x1 = x1.max(p.x);
                 y1 = y1.max(p.y);
             }
-            return Some(Self::from_rect(&Rect::new(x0, y0, x1 - x0 + 1.0, y1 - y0 + 1.0)));
+            return Some(Self::from_rect(&Rect::new(
+                x0,
+                y0,
+                x1 - x0 + 1.0,
+                y1 - y0 + 1.0,
+            )));
         }
         let dist = |a: Point, b: Point| ((b.x - a.x).powi(2) + (b.y - a.y).powi(2)).sqrt();
         let [p0, p1, p2, p3] = [points[0], points[1], points[2], points[3]];
@@ -101,7 +118,11 @@ impl RotatedRect {
         // Direction of the "a" edges, averaged over both of them.
         let ax = (p1.x - p0.x) + (p2.x - p3.x);
         let ay = (p1.y - p0.y) + (p2.y - p3.y);
-        let angle = if ax == 0.0 && ay == 0.0 { 0.0 } else { ay.atan2(ax) };
+        let angle = if ax == 0.0 && ay == 0.0 {
+            0.0
+        } else {
+            ay.atan2(ax)
+        };
         let cx = (p0.x + p1.x + p2.x + p3.x) / 4.0;
         let cy = (p0.y + p1.y + p2.y + p3.y) / 4.0;
         Some(Self::new(cx, cy, len_a + 1.0, len_b + 1.0, angle))
@@ -128,7 +149,9 @@ impl RotatedRect {
 
     /// True when every field is finite and the size is positive.
     pub fn is_valid(&self) -> bool {
-        [self.cx, self.cy, self.w, self.h, self.angle].iter().all(|v| v.is_finite())
+        [self.cx, self.cy, self.w, self.h, self.angle]
+            .iter()
+            .all(|v| v.is_finite())
             && self.w > 0.0
             && self.h > 0.0
     }
@@ -171,13 +194,22 @@ mod tests {
     #[test]
     fn degenerate_polygons_are_refused() {
         assert!(RotatedRect::from_polygon(&[Point::new(0.0, 0.0), Point::new(1.0, 1.0)]).is_none());
-        let nan = [Point::new(f64::NAN, 0.0), Point::new(1.0, 0.0), Point::new(1.0, 1.0), Point::new(0.0, 1.0)];
+        let nan = [
+            Point::new(f64::NAN, 0.0),
+            Point::new(1.0, 0.0),
+            Point::new(1.0, 1.0),
+            Point::new(0.0, 1.0),
+        ];
         assert!(RotatedRect::from_polygon(&nan).is_none());
     }
 
     #[test]
     fn other_polygons_give_their_bounding_box() {
-        let tri = [Point::new(0.0, 0.0), Point::new(10.0, 0.0), Point::new(5.0, 8.0)];
+        let tri = [
+            Point::new(0.0, 0.0),
+            Point::new(10.0, 0.0),
+            Point::new(5.0, 8.0),
+        ];
         let r = RotatedRect::from_polygon(&tri).unwrap();
         assert!(close(r.w, 11.0) && close(r.h, 9.0) && close(r.angle, 0.0));
     }

@@ -220,7 +220,8 @@ impl SynthConfig {
     }
 
     /// Names accepted by [`SynthConfig::by_name`].
-    pub const KINDS: &'static [&'static str] = &["rotating", "scaling", "translating", "occluded", "combined"];
+    pub const KINDS: &'static [&'static str] =
+        &["rotating", "scaling", "translating", "occluded", "combined"];
 
     /// The named constructor (`rotating`, `scaling`, `translating`, `occluded`, `combined`).
     pub fn by_name(kind: &str) -> Option<Self> {
@@ -237,7 +238,8 @@ impl SynthConfig {
     /// Changes the frame size and scales every spatial setting (target, path, occluder) by
     /// `min(width/self.width, height/self.height)`.
     pub fn resized(mut self, width: usize, height: usize) -> Self {
-        let f = (width as f64 / self.width.max(1) as f64).min(height as f64 / self.height.max(1) as f64);
+        let f = (width as f64 / self.width.max(1) as f64)
+            .min(height as f64 / self.height.max(1) as f64);
         self.width = width;
         self.height = height;
         self.target_w *= f;
@@ -279,7 +281,10 @@ impl SynthConfig {
             return bad("width", format!("{} is outside 8..={MAX_SIDE}", self.width));
         }
         if !(8..=MAX_SIDE).contains(&self.height) {
-            return bad("height", format!("{} is outside 8..={MAX_SIDE}", self.height));
+            return bad(
+                "height",
+                format!("{} is outside 8..={MAX_SIDE}", self.height),
+            );
         }
         let max_target = 4.0 * self.width.max(self.height) as f64;
         for (field, v) in [("target_w", self.target_w), ("target_h", self.target_h)] {
@@ -301,33 +306,52 @@ impl SynthConfig {
                 return bad(field, format!("{v} is not finite"));
             }
         }
-        if !(self.scale_amplitude.is_finite() && (0.0..0.95).contains(&self.scale_amplitude.abs())) {
+        if !(self.scale_amplitude.is_finite() && (0.0..0.95).contains(&self.scale_amplitude.abs()))
+        {
             return bad(
                 "scale_amplitude",
                 format!("{} is outside -0.95..0.95", self.scale_amplitude),
             );
         }
         if !(self.blur_sigma.is_finite() && (0.0..=20.0).contains(&self.blur_sigma)) {
-            return bad("blur_sigma", format!("{} is outside 0..=20", self.blur_sigma));
+            return bad(
+                "blur_sigma",
+                format!("{} is outside 0..=20", self.blur_sigma),
+            );
         }
         if !(self.noise_sigma.is_finite() && (0.0..=255.0).contains(&self.noise_sigma)) {
-            return bad("noise_sigma", format!("{} is outside 0..=255", self.noise_sigma));
+            return bad(
+                "noise_sigma",
+                format!("{} is outside 0..=255", self.noise_sigma),
+            );
         }
         if !(1..=8).contains(&self.supersample) {
-            return bad("supersample", format!("{} is outside 1..=8", self.supersample));
+            return bad(
+                "supersample",
+                format!("{} is outside 1..=8", self.supersample),
+            );
         }
         if !(1..=100).contains(&self.jpeg_quality) {
-            return bad("jpeg_quality", format!("{} is outside 1..=100", self.jpeg_quality));
+            return bad(
+                "jpeg_quality",
+                format!("{} is outside 1..=100", self.jpeg_quality),
+            );
         }
         if let Some(o) = &self.occlusion {
             if o.end < o.start {
-                return bad("occlusion", format!("end {} is before start {}", o.end, o.start));
+                return bad(
+                    "occlusion",
+                    format!("end {} is before start {}", o.end, o.start),
+                );
             }
             let ok = |v: f64| v.is_finite() && (1.0..=4.0 * MAX_SIDE as f64).contains(&v);
             if !ok(o.width) || !ok(o.height) || !o.offset_y.is_finite() {
                 return bad(
                     "occlusion",
-                    format!("size {}×{} / offset {} is invalid", o.width, o.height, o.offset_y),
+                    format!(
+                        "size {}×{} / offset {} is invalid",
+                        o.width, o.height, o.offset_y
+                    ),
                 );
             }
         }
@@ -427,8 +451,11 @@ impl SynthSequence {
     pub fn truth(&self, t: usize) -> RotatedRect {
         let c = &self.cfg;
         let tf = t as f64;
-        let cx = c.width as f64 / 2.0 + c.amplitude_x * osc(tf, c.period_x, 0.0) + c.velocity_x * tf;
-        let cy = c.height as f64 / 2.0 + c.amplitude_y * osc(tf, c.period_y, c.phase_y) + c.velocity_y * tf;
+        let cx =
+            c.width as f64 / 2.0 + c.amplitude_x * osc(tf, c.period_x, 0.0) + c.velocity_x * tf;
+        let cy = c.height as f64 / 2.0
+            + c.amplitude_y * osc(tf, c.period_y, c.phase_y)
+            + c.velocity_y * tf;
         let angle = (c.initial_angle_deg + c.rotation_deg_per_frame * tf).to_radians();
         let s = self.scale(t);
         RotatedRect::new(cx, cy, c.target_w * s, c.target_h * s, angle)
@@ -539,8 +566,14 @@ impl SynthSequence {
         // Bounding box of the continuous target extent.
         let ex = (cs.abs() * hw + sn.abs() * hh) * s;
         let ey = (sn.abs() * hw + cs.abs() * hh) * s;
-        let Some((j0, j1, i0, i1)) = pixel_range(r.cx - ex, r.cx + ex, r.cy - ey, r.cy + ey, cfg.width, cfg.height)
-        else {
+        let Some((j0, j1, i0, i1)) = pixel_range(
+            r.cx - ex,
+            r.cx + ex,
+            r.cy - ey,
+            r.cy + ey,
+            cfg.width,
+            cfg.height,
+        ) else {
             return;
         };
         let ss = cfg.supersample;
@@ -581,7 +614,8 @@ impl SynthSequence {
 
     /// Composites the occluder rectangle `(x0, y0, x1, y1)` over `img` with exact area coverage.
     fn draw_occluder(&self, img: &mut Planar, (x0, y0, x1, y1): (f64, f64, f64, f64)) {
-        let Some((j0, j1, i0, i1)) = pixel_range(x0, x1, y0, y1, self.cfg.width, self.cfg.height) else {
+        let Some((j0, j1, i0, i1)) = pixel_range(x0, x1, y0, y1, self.cfg.width, self.cfg.height)
+        else {
             return;
         };
         let (_, oh, ow) = self.occluder.dim();
@@ -592,7 +626,13 @@ impl SynthSequence {
                 if cover <= 0.0 {
                     continue;
                 }
-                let c = bilinear3(&self.occluder, ow, oh, j as f64 - x0 - 0.5, i as f64 - y0 - 0.5);
+                let c = bilinear3(
+                    &self.occluder,
+                    ow,
+                    oh,
+                    j as f64 - x0 - 0.5,
+                    i as f64 - y0 - 0.5,
+                );
                 for (k, ck) in c.iter().enumerate() {
                     let bg = img[[k, i, j]];
                     img[[k, i, j]] = bg + cover * (ck - bg);
@@ -636,7 +676,13 @@ impl SynthSequence {
         std::fs::write(dir.join("sequence"), meta)?;
         if self.cfg.occlusion.is_some() {
             let tags: String = (0..self.len())
-                .map(|t| if self.occluded_fraction(t) > 0.1 { "1\n" } else { "0\n" })
+                .map(|t| {
+                    if self.occluded_fraction(t) > 0.1 {
+                        "1\n"
+                    } else {
+                        "0\n"
+                    }
+                })
                 .collect();
             std::fs::write(dir.join("occlusion.tag"), tags)?;
         }
@@ -663,11 +709,12 @@ impl SynthSequence {
         };
         let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
         let res = match self.cfg.format {
-            FrameFormat::Jpg => image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, self.cfg.jpeg_quality)
-                .write_image(&buf, w as u32, h as u32, colour),
-            FrameFormat::Png => {
-                image::codecs::png::PngEncoder::new(&mut out).write_image(&buf, w as u32, h as u32, colour)
+            FrameFormat::Jpg => {
+                image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, self.cfg.jpeg_quality)
+                    .write_image(&buf, w as u32, h as u32, colour)
             }
+            FrameFormat::Png => image::codecs::png::PngEncoder::new(&mut out)
+                .write_image(&buf, w as u32, h as u32, colour),
         };
         res.map_err(std::io::Error::other)?;
         out.flush()
@@ -690,7 +737,14 @@ fn overlap(a0: f64, a1: f64, b0: f64, b1: f64) -> f64 {
 
 /// Pixel index range `(j0, j1, i0, i1)` (inclusive) touching a continuous box, clipped to the
 /// frame; `None` when the box misses the frame.
-fn pixel_range(x0: f64, x1: f64, y0: f64, y1: f64, w: usize, h: usize) -> Option<(usize, usize, usize, usize)> {
+fn pixel_range(
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+    w: usize,
+    h: usize,
+) -> Option<(usize, usize, usize, usize)> {
     let lo = |v: f64| (v + 0.5).floor().max(0.0);
     let hi = |v: f64, n: usize| (v + 0.5).ceil().min(n as f64 - 1.0);
     let (j0, j1, i0, i1) = (lo(x0), hi(x1, w), lo(y0), hi(y1, h));
@@ -814,8 +868,14 @@ fn background_texture(w: usize, h: usize, rng: &mut SplitMix64) -> Planar {
         let ellipse = rng.uniform() < 0.5;
         let col = rng.colour(20.0, 235.0);
         let alpha = rng.range(0.5, 0.9);
-        let Some((j0, j1, i0, i1)) = pixel_range(cx - rx - 1.0, cx + rx + 1.0, cy - ry - 1.0, cy + ry + 1.0, w, h)
-        else {
+        let Some((j0, j1, i0, i1)) = pixel_range(
+            cx - rx - 1.0,
+            cx + rx + 1.0,
+            cy - ry - 1.0,
+            cy + ry + 1.0,
+            w,
+            h,
+        ) else {
             continue;
         };
         for i in i0..=i1 {

@@ -66,7 +66,15 @@ fn run(preset: &str, frames: &[Planar], start: RotatedRect) -> (usize, u64) {
     let mut digest = 0xcbf2_9ce4_8422_2325u64;
     for e in estimates.iter().flatten() {
         let r = e.region;
-        for v in [r.cx, r.cy, r.w, r.h, r.angle, e.confidence, f64::from(u8::from(e.lost))] {
+        for v in [
+            r.cx,
+            r.cy,
+            r.w,
+            r.h,
+            r.angle,
+            e.confidence,
+            f64::from(u8::from(e.lost)),
+        ] {
             digest = (digest ^ v.to_bits()).wrapping_mul(0x0100_0000_01b3);
         }
     }
@@ -85,11 +93,16 @@ fn per_frame_allocations_are_bounded_and_threads_do_not_change_results() {
     let mut digests = Vec::new();
     // The updates run on a rayon worker, as in the TraX server: a parallel call made from outside
     // a pool queues a job in rayon's global injector, which allocates a block every 63 jobs.
-    let worker = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let worker = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
     for preset in PRESETS {
         let (count, digest) = worker.install(|| run(preset, &frames, start));
         let per_frame = count.div_ceil(COUNTED);
-        println!("{preset:>10}: {count} allocations in {COUNTED} updates ({per_frame}/frame), estimates {digest:016x}");
+        println!(
+            "{preset:>10}: {count} allocations in {COUNTED} updates ({per_frame}/frame), estimates {digest:016x}"
+        );
         if count > BOUND * COUNTED {
             failures.push(format!(
                 "{preset}: {count} allocations in {COUNTED} updates, bound {BOUND}/frame"
@@ -98,8 +111,16 @@ fn per_frame_allocations_are_bounded_and_threads_do_not_change_results() {
         digests.push(digest);
     }
     assert!(failures.is_empty(), "{failures:#?}");
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(4).build().unwrap();
-    let parallel: Vec<u64> = pool.install(|| PRESETS.par_iter().map(|p| run(p, &frames, start).1).collect());
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(4)
+        .build()
+        .unwrap();
+    let parallel: Vec<u64> = pool.install(|| {
+        PRESETS
+            .par_iter()
+            .map(|p| run(p, &frames, start).1)
+            .collect()
+    });
     assert_eq!(
         parallel, digests,
         "trajectories differ when the presets run in parallel"

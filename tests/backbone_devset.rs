@@ -26,13 +26,20 @@ fn env_path(var: &str, default: &str) -> PathBuf {
 
 /// Ground truth line → rotated rect (`None` for unannotated frames).
 fn parse_gt(line: &str) -> Option<RotatedRect> {
-    let v: Vec<f64> = line.split(',').filter_map(|s| s.trim().parse().ok()).collect();
+    let v: Vec<f64> = line
+        .split(',')
+        .filter_map(|s| s.trim().parse().ok())
+        .collect();
     if v.iter().any(|x| !x.is_finite()) {
         return None;
     }
     match v.len() {
         4 => Some(RotatedRect::from_rect(&Rect::new(v[0], v[1], v[2], v[3]))),
-        8 => RotatedRect::from_polygon(&(0..4).map(|i| Point::new(v[2 * i], v[2 * i + 1])).collect::<Vec<_>>()),
+        8 => RotatedRect::from_polygon(
+            &(0..4)
+                .map(|i| Point::new(v[2 * i], v[2 * i + 1]))
+                .collect::<Vec<_>>(),
+        ),
         _ => None,
     }
 }
@@ -49,7 +56,8 @@ fn params_for(name: &str, models: &Path) -> Option<NanoParams> {
     let mut all = Params::preset(base).ok()?;
     for kv in overrides.split(';').filter(|s| !s.is_empty()) {
         let (k, v) = kv.split_once('=')?;
-        all.set(&format!("nano.{k}"), v).unwrap_or_else(|e| panic!("{kv}: {e}"));
+        all.set(&format!("nano.{k}"), v)
+            .unwrap_or_else(|e| panic!("{kv}: {e}"));
     }
     let mut p = all.nano;
     p.model_dir = Some(models.to_path_buf());

@@ -54,10 +54,18 @@ fn regions(dir: &std::path::Path, passes: bool, lanes: usize, threads: usize) ->
     let mut cfg = SynthConfig::rotating();
     cfg.frames = 12;
     let seq = generate(&cfg);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
     pool.install(|| {
         let mut tracker = NanoTracker::new(params).expect("tracker builds");
-        let mut out = vec![tracker.initialize(&seq.frame(0), seq.truth(0)).unwrap().region];
+        let mut out = vec![
+            tracker
+                .initialize(&seq.frame(0), seq.truth(0))
+                .unwrap()
+                .region,
+        ];
         for t in 1..seq.len() {
             out.push(tracker.update(&seq.frame(t)).unwrap().region);
         }

@@ -33,13 +33,21 @@ fn compare(name: &str, got: &Array3<f32>, r: &Value) -> f64 {
     let err = |a: f64, b: f64| (a - b).abs() / b.abs().max(1.0);
     let mut worst: f64 = 0.0;
     for (k, s) in r["channel_sums"].as_array().unwrap().iter().enumerate() {
-        let sum: f64 = got.index_axis(ndarray::Axis(0), k).iter().map(|&v| v as f64).sum();
+        let sum: f64 = got
+            .index_axis(ndarray::Axis(0), k)
+            .iter()
+            .map(|&v| v as f64)
+            .sum();
         worst = worst.max(err(sum, s.as_f64().unwrap()));
     }
     let stride = r["sample_stride"].as_u64().unwrap() as usize;
     let flat: Vec<f32> = got.iter().copied().collect();
     let samples = r["samples"].as_array().unwrap();
-    assert_eq!(samples.len(), flat.len().div_ceil(stride), "{name} sample count");
+    assert_eq!(
+        samples.len(),
+        flat.len().div_ceil(stride),
+        "{name} sample count"
+    );
     for (i, s) in samples.iter().enumerate() {
         worst = worst.max(err(flat[i * stride] as f64, s.as_f64().unwrap()));
     }
@@ -52,11 +60,23 @@ fn tract_matches_onnxruntime_on_fixed_input() {
     let Some(dir) = model_dir() else { return };
     let mut nets = Networks::load(&dir).expect("networks load");
     let r = reference();
-    let z = nets.template_features(pattern(127).view()).expect("template runs");
-    let x = nets.search_features(pattern(255).view()).expect("search runs");
+    let z = nets
+        .template_features(pattern(127).view())
+        .expect("template runs");
+    let x = nets
+        .search_features(pattern(255).view())
+        .expect("search runs");
     let out = nets.head(z.view(), x.view()).expect("head runs");
-    for (name, got) in [("template", &z), ("search", &x), ("cls", &out.cls), ("loc", &out.loc)] {
-        assert!(compare(name, got, &r[name]) < 1e-3, "{name} disagrees with onnxruntime");
+    for (name, got) in [
+        ("template", &z),
+        ("search", &x),
+        ("cls", &out.cls),
+        ("loc", &out.loc),
+    ] {
+        assert!(
+            compare(name, got, &r[name]) < 1e-3,
+            "{name} disagrees with onnxruntime"
+        );
     }
 }
 
@@ -68,7 +88,11 @@ fn missing_model_dir_is_a_clear_error() {
     let err = Networks::load(tmp.path()).unwrap_err();
     assert!(matches!(err, BackboneError::MissingFile(_)), "{err}");
     assert!(err.to_string().contains("nanotrack_backbone_sim.onnx"));
-    std::fs::write(tmp.path().join("nanotrack_backbone_sim.onnx"), b"not a model").unwrap();
+    std::fs::write(
+        tmp.path().join("nanotrack_backbone_sim.onnx"),
+        b"not a model",
+    )
+    .unwrap();
     std::fs::write(tmp.path().join("nanotrack_head_sim.onnx"), b"not a model").unwrap();
     let err = Networks::load(tmp.path()).unwrap_err();
     assert!(matches!(err, BackboneError::Load { .. }), "{err}");

@@ -6,9 +6,9 @@ mod backbone_common;
 
 use backbone_common::{iou, model_dir};
 use rotrack::backbone::nano::NanoTracker;
-use rotrack::tracking::nano::preset;
 use rotrack::synth::{SynthConfig, generate};
 use rotrack::tracking::Tracker;
+use rotrack::tracking::nano::preset;
 
 /// Mean IoU (frames 1..) and mean absolute angle error (degrees) of `name` on `cfg`.
 fn run(name: &str, cfg: &SynthConfig) -> Option<(f64, f64)> {
@@ -18,7 +18,9 @@ fn run(name: &str, cfg: &SynthConfig) -> Option<(f64, f64)> {
     let mut tracker = NanoTracker::new(params).expect("tracker builds");
     let seq = generate(cfg);
     let (mut sum, mut angle_err) = (0.0, 0.0);
-    tracker.initialize(&seq.frame(0), seq.truth(0)).expect("init");
+    tracker
+        .initialize(&seq.frame(0), seq.truth(0))
+        .expect("init");
     for t in 1..seq.len() {
         let est = tracker.update(&seq.frame(t)).expect("update");
         let truth = seq.truth(t);
@@ -29,7 +31,10 @@ fn run(name: &str, cfg: &SynthConfig) -> Option<(f64, f64)> {
     }
     let n = (seq.len() - 1) as f64;
     let (m, a) = (sum / n, angle_err / n);
-    eprintln!("{name} on {}: mean IoU {m:.3}, mean |angle error| {a:.1}°", cfg.name);
+    eprintln!(
+        "{name} on {}: mean IoU {m:.3}, mean |angle error| {a:.1}°",
+        cfg.name
+    );
     Some((m, a))
 }
 
@@ -42,7 +47,10 @@ fn nano_dsr_follows_a_rotating_target() {
     let Some((plain_iou, _)) = run("nano", &cfg) else {
         return;
     };
-    assert!(dsr_iou >= BOUND_DSR, "nano-dsr mean IoU {dsr_iou:.3} < {BOUND_DSR}");
+    assert!(
+        dsr_iou >= BOUND_DSR,
+        "nano-dsr mean IoU {dsr_iou:.3} < {BOUND_DSR}"
+    );
     assert!(
         dsr_angle <= BOUND_ANGLE_DEG,
         "nano-dsr mean angle error {dsr_angle:.1}° > {BOUND_ANGLE_DEG}°"

@@ -55,7 +55,9 @@ fn rgb_and_rgba_png_give_three_planar_channels() {
 
 #[test]
 fn grey_alpha_png_drops_alpha() {
-    let raw: Vec<u8> = (0..12).flat_map(|i| [i as u8 * 20, 255 - i as u8]).collect();
+    let raw: Vec<u8> = (0..12)
+        .flat_map(|i| [i as u8 * 20, 255 - i as u8])
+        .collect();
     let img = decode::from_bytes(&png(&raw, 4, 3, ExtendedColorType::La8), "la.png").unwrap();
     assert_eq!(img.dim(), (1, 3, 4));
     assert_eq!(img[[0, 2, 1]], 180.0);
@@ -124,7 +126,10 @@ fn load_reads_files_and_reports_missing_ones() {
         png(&pattern(36), 4, 3, ExtendedColorType::Rgb8),
     )
     .unwrap();
-    assert_eq!(decode::load_grey(&dir.path().join("c.png")).unwrap().dim(), (1, 3, 4));
+    assert_eq!(
+        decode::load_grey(&dir.path().join("c.png")).unwrap().dim(),
+        (1, 3, 4)
+    );
     assert!(matches!(
         decode::load(Path::new("/nonexistent/rotrack.png")),
         Err(DecodeError::Io { .. })
@@ -181,7 +186,10 @@ fn forged_huge_png_header_is_refused_without_allocating() {
     bytes.extend(&ihdr);
     bytes.extend(crc32(&ihdr).to_be_bytes());
     // A short IDAT (a zlib stream start) and IEND: the header is complete, the data is not.
-    for (kind, data) in [(&b"IDAT"[..], &[0x78u8, 0x9c, 0x63, 0x00][..]), (&b"IEND"[..], &[][..])] {
+    for (kind, data) in [
+        (&b"IDAT"[..], &[0x78u8, 0x9c, 0x63, 0x00][..]),
+        (&b"IEND"[..], &[][..]),
+    ] {
         let mut chunk = kind.to_vec();
         chunk.extend(data);
         bytes.extend((data.len() as u32).to_be_bytes());

@@ -63,7 +63,9 @@ fn fhog_of_a_constant_image_is_zero() {
 fn dominant_bins(p: &Planar) -> (Vec<f32>, usize) {
     let f = fhog(p);
     let hist: Vec<f32> = (0..18).map(|o| f.slice(s![o, .., 3..5]).sum()).collect();
-    let best = (0..18).max_by(|&a, &b| hist[a].total_cmp(&hist[b])).unwrap_or(0);
+    let best = (0..18)
+        .max_by(|&a, &b| hist[a].total_cmp(&hist[b]))
+        .unwrap_or(0);
     (hist, best)
 }
 
@@ -76,7 +78,10 @@ fn edges_activate_the_bin_of_their_gradient_direction() {
     assert_eq!(hist[9], 0.0);
     let f = fhog(&edge);
     let insens: Vec<f32> = (18..27).map(|o| f.slice(s![o, .., 3..5]).sum()).collect();
-    assert!(insens[0] > 0.0 && insens[1..].iter().all(|v| *v == 0.0), "{insens:?}");
+    assert!(
+        insens[0] > 0.0 && insens[1..].iter().all(|v| *v == 0.0),
+        "{insens:?}"
+    );
     // Bright left, dark right: angle 180° → bin 9, same insensitive bin.
     let flipped = edge.mapv(|v| 240.0 - v);
     assert_eq!(dominant_bins(&flipped).1, 9);
@@ -84,8 +89,15 @@ fn edges_activate_the_bin_of_their_gradient_direction() {
     let horiz = Planar::from_shape_fn((1, 32, 32), |(_, i, _)| if i < 16 { 40.0 } else { 200.0 });
     let f = fhog(&horiz);
     let hist: Vec<f32> = (0..18).map(|o| f.slice(s![o, 3..5, ..]).sum()).collect();
-    assert!((hist[4] - hist[5]).abs() < 1e-4 * hist[4] && hist[4] > 0.0, "{hist:?}");
-    assert!(hist.iter().enumerate().all(|(o, v)| o == 4 || o == 5 || *v == 0.0));
+    assert!(
+        (hist[4] - hist[5]).abs() < 1e-4 * hist[4] && hist[4] > 0.0,
+        "{hist:?}"
+    );
+    assert!(
+        hist.iter()
+            .enumerate()
+            .all(|(o, v)| o == 4 || o == 5 || *v == 0.0)
+    );
 }
 
 #[test]
@@ -161,14 +173,21 @@ fn fhog_orientations_turn_with_a_90_degree_rotation() {
                 if clip.is_infinite() {
                     let total: f64 = (0..18).map(|o| a[[o, nc - 1 - cx, cy]] as f64).sum();
                     let bound = (0.0152 * total / mag).min(1.0).asin().to_degrees() + 0.1;
-                    assert!(err <= bound, "cell ({cy},{cx}): error {err}° above the bound {bound}°");
+                    assert!(
+                        err <= bound,
+                        "cell ({cy},{cx}): error {err}° above the bound {bound}°"
+                    );
                     tight += usize::from(bound < 1.5);
                 }
             }
         }
         errs.sort_by(f64::total_cmp);
         let q = |f: f64| errs[((errs.len() - 1) as f64 * f) as usize];
-        assert!(errs.len() > 150, "clip {clip}: only {} textured cells", errs.len());
+        assert!(
+            errs.len() > 150,
+            "clip {clip}: only {} textured cells",
+            errs.len()
+        );
         if clip.is_infinite() {
             assert!(tight > 50, "only {tight} cells with a bound under 1.5°");
         } else {
@@ -216,7 +235,10 @@ fn lab_channels_separate_colours_and_vanish_on_grey() {
 #[test]
 fn hand_crafted_concatenates_fhog_grey_and_lab() {
     let cfg = FeatureConfig::default();
-    assert_eq!((cfg.fhog, cfg.grey, cfg.colour, cfg.cell), (true, true, true, 4));
+    assert_eq!(
+        (cfg.fhog, cfg.grey, cfg.colour, cfg.cell),
+        (true, true, true, 4)
+    );
     let mut hc = HandCrafted::new(&cfg).unwrap();
     assert_eq!((hc.channels(), hc.cell_size()), (35, 4));
     let p = textured(64, false, 2.0).slice(s![.., ..40, ..]).to_owned();
@@ -251,7 +273,10 @@ fn feature_config_is_checked_and_serde_friendly() {
         colour: false,
         cell: 4,
     };
-    assert_eq!(HandCrafted::new(&none).err(), Some(FeatureError::NoChannels));
+    assert_eq!(
+        HandCrafted::new(&none).err(),
+        Some(FeatureError::NoChannels)
+    );
     assert_eq!(
         HandCrafted::new(&FeatureConfig {
             cell: 0,

@@ -46,7 +46,10 @@ fn long_sequences_are_cheap_to_create_and_render_late_frames() {
     assert_eq!(seq.len(), 10_000);
     let f = seq.frame(9_999);
     assert_eq!(f.dim(), (3, 240, 320));
-    assert!(f.iter().all(|v| (0.0..=255.0).contains(v) && v.fract() == 0.0));
+    assert!(
+        f.iter()
+            .all(|v| (0.0..=255.0).contains(v) && v.fract() == 0.0)
+    );
 }
 
 #[test]
@@ -59,7 +62,10 @@ fn motion_follows_the_configured_rotation_and_scale() {
     let (lo, hi) = sizes
         .iter()
         .fold((f64::MAX, f64::MIN), |(l, h), &s| (l.min(s), h.max(s)));
-    assert!((hi - 1.3).abs() < 0.01 && (lo - 0.7).abs() < 0.01, "{lo} {hi}");
+    assert!(
+        (hi - 1.3).abs() < 0.01 && (lo - 0.7).abs() < 0.01,
+        "{lo} {hi}"
+    );
     // Speed of the translating preset: a few pixels per frame, never a jump.
     let tr = generate(&SynthConfig::translating());
     let max_step = (1..120)
@@ -91,7 +97,10 @@ fn rendered_target_matches_truth_and_texture() {
                     let (hw, hh) = (32.0, 20.0);
                     if u.abs() < hw - margin && v.abs() < hh - margin {
                         let tex = seq.texture_at(u, v);
-                        inside_err += (0..3).map(|k| (frame[[k, i, j]] - tex[k]).abs() as f64).sum::<f64>() / 3.0;
+                        inside_err += (0..3)
+                            .map(|k| (frame[[k, i, j]] - tex[k]).abs() as f64)
+                            .sum::<f64>()
+                            / 3.0;
                         inside_n += 1;
                     } else if u.abs() > hw + margin || v.abs() > hh + margin {
                         outside_n += 1;
@@ -145,7 +154,9 @@ fn occluder_hides_the_target_in_its_frame_range_only() {
     let seq = generate(&clean(SynthConfig::occluded()));
     assert_eq!(seq.occluded_fraction(10), 0.0);
     assert!(seq.occluder_rect(39).is_none() && seq.occluder_rect(80).is_none());
-    let peak = (40..80).map(|t| seq.occluded_fraction(t)).fold(0.0, f64::max);
+    let peak = (40..80)
+        .map(|t| seq.occluded_fraction(t))
+        .fold(0.0, f64::max);
     assert!(peak > 0.4 && peak < 0.9, "peak occlusion {peak}");
     // The occluder really changes the pixels at the target centre at mid-range.
     let plain = generate(&clean(SynthConfig {
@@ -155,7 +166,12 @@ fn occluder_hides_the_target_in_its_frame_range_only() {
     let r = seq.truth(60);
     let (i, j) = (r.cy.round() as usize, r.cx.round() as usize);
     let (a, b) = (seq.frame(60), plain.frame(60));
-    assert!((0..3).map(|k| (a[[k, i, j]] - b[[k, i, j]]).abs()).sum::<f32>() > 10.0);
+    assert!(
+        (0..3)
+            .map(|k| (a[[k, i, j]] - b[[k, i, j]]).abs())
+            .sum::<f32>()
+            > 10.0
+    );
 }
 
 #[test]
@@ -205,7 +221,9 @@ fn write_vot_produces_a_readable_sequence() {
     }
     // PNG frames decode to exactly the rendered frames.
     for t in [0, 5] {
-        let img = rotrack::imaging::decode::load(&dir.path().join(format!("color/{:08}.png", t + 1))).unwrap();
+        let img =
+            rotrack::imaging::decode::load(&dir.path().join(format!("color/{:08}.png", t + 1)))
+                .unwrap();
         assert_eq!(img, seq.frame(t), "frame {t}");
     }
     assert!(!dir.path().join("color/00000007.png").exists());
@@ -223,7 +241,12 @@ fn jpeg_frames_are_close_to_the_rendered_frames() {
     seq.write_vot(dir.path()).unwrap();
     let img = rotrack::imaging::decode::load(&dir.path().join("color/00000002.jpg")).unwrap();
     let f = seq.frame(1);
-    let mae = img.iter().zip(f.iter()).map(|(a, b)| (a - b).abs() as f64).sum::<f64>() / f.len() as f64;
+    let mae = img
+        .iter()
+        .zip(f.iter())
+        .map(|(a, b)| (a - b).abs() as f64)
+        .sum::<f64>()
+        / f.len() as f64;
     assert!(mae < 4.0, "JPEG mean abs error {mae}");
 }
 

@@ -42,7 +42,9 @@ fn bilinear_sampling_is_exact_on_a_linear_image_for_any_angle_and_scale() {
     // Bilinear interpolation reproduces affine functions exactly, so every sample inside the frame
     // must equal the function at the documented sampling position.
     let (a, b, c0) = (0.7f64, -0.4f64, 90.0f64);
-    let f = Array3::from_shape_fn((1, 60, 80), |(_, i, j)| (a * j as f64 + b * i as f64 + c0) as f32);
+    let f = Array3::from_shape_fn((1, 60, 80), |(_, i, j)| {
+        (a * j as f64 + b * i as f64 + c0) as f32
+    });
     for (angle, scale) in [
         (0.3f64, 1.0f64),
         (-1.1, 0.6),
@@ -88,7 +90,10 @@ fn rotation_by_90_degrees_is_a_transpose_and_flip() {
     for c in 0..2 {
         for i in 0..w {
             for j in 0..h {
-                assert!((out[[c, i, j]] - f[[c, j, w - 1 - i]]).abs() < 1e-3, "({c},{i},{j})");
+                assert!(
+                    (out[[c, i, j]] - f[[c, j, w - 1 - i]]).abs() < 1e-3,
+                    "({c},{i},{j})"
+                );
             }
         }
     }
@@ -129,7 +134,11 @@ fn rotating_then_rotating_back_round_trips_the_interior() {
             n += 1;
         }
     }
-    assert!(sum / (n as f32) < 0.5 && max < 2.0, "mean {} max {max}", sum / n as f32);
+    assert!(
+        sum / (n as f32) < 0.5 && max < 2.0,
+        "mean {} max {max}",
+        sum / n as f32
+    );
     // A different angle back does not round-trip: the test can fail.
     sample_into(
         rotated.view(),
@@ -220,7 +229,12 @@ fn outside_the_frame_replicates_the_border() {
         },
         &mut out,
     );
-    assert!(out.iter().step_by(25).zip(0..3).all(|(v, c)| *v == f[[c, 9, 11]]));
+    assert!(
+        out.iter()
+            .step_by(25)
+            .zip(0..3)
+            .all(|(v, c)| *v == f[[c, 9, 11]])
+    );
 }
 
 #[test]

@@ -45,13 +45,23 @@ impl Tracker for Echo {
     fn initialize(&mut self, frame: &Planar, target: RotatedRect) -> Result<Estimate, TrackError> {
         Self::check(frame)?;
         self.target = Some(target);
-        Ok(Estimate { region: target, confidence: 0.5, lost: false })
+        Ok(Estimate {
+            region: target,
+            confidence: 0.5,
+            lost: false,
+        })
     }
 
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {
         Self::check(frame)?;
-        let region = self.target.ok_or_else(|| TrackError::Unavailable("update before initialize".into()))?;
-        Ok(Estimate { region, confidence: 0.5, lost: false })
+        let region = self
+            .target
+            .ok_or_else(|| TrackError::Unavailable("update before initialize".into()))?;
+        Ok(Estimate {
+            region,
+            confidence: 0.5,
+            lost: false,
+        })
     }
 }
 
@@ -64,7 +74,9 @@ fn factory() -> Arc<ParamsFactory> {
 const B64: base64::engine::GeneralPurpose = base64::engine::general_purpose::STANDARD;
 
 fn test_image() -> image::RgbImage {
-    image::RgbImage::from_fn(64, 48, |x, y| image::Rgb([(x * 4) as u8, (y * 5) as u8, 128]))
+    image::RgbImage::from_fn(64, 48, |x, y| {
+        image::Rgb([(x * 4) as u8, (y * 5) as u8, 128])
+    })
 }
 
 struct Frames {
@@ -79,17 +91,25 @@ fn make_frames() -> Frames {
     let path = dir.path().to_path_buf();
     let img = test_image();
     for i in 1..=12 {
-        img.save(path.join(format!("{i:08}.jpg"))).expect("write jpg");
+        img.save(path.join(format!("{i:08}.jpg")))
+            .expect("write jpg");
     }
     std::fs::create_dir_all(path.join("a b")).expect("mkdir");
-    img.save_with_format(path.join("a b").join("\"q\".jpg"), image::ImageFormat::Jpeg).expect("write jpg");
+    img.save_with_format(path.join("a b").join("\"q\".jpg"), image::ImageFormat::Jpeg)
+        .expect("write jpg");
     img.save(path.join("frame.png")).expect("write png");
     std::fs::write(path.join("garbage.jpg"), b"this is not a jpeg").expect("write garbage");
     let mut png = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut png, image::ImageFormat::Png).expect("encode png");
+    img.write_to(&mut png, image::ImageFormat::Png)
+        .expect("encode png");
     let buffer = format!("data:image/png;{}", B64.encode(png.into_inner()));
     let memory = format!("image:64;48;rgb;{}", B64.encode(img.as_raw()));
-    Frames { _dir: dir, path, buffer, memory }
+    Frames {
+        _dir: dir,
+        path,
+        buffer,
+        memory,
+    }
 }
 
 enum Step {
@@ -123,7 +143,9 @@ fn parse_recording(text: &str, frames: &Frames) -> (Config, Vec<Step>) {
                 (Some("single-object"), None) => config.multiobject = false,
                 (Some("output"), Some("rectangle")) => config.output = Some(OutputKind::Rectangle),
                 (Some("output"), Some("polygon")) => config.output = Some(OutputKind::Polygon),
-                (Some("max-line"), Some(v)) => config.max_line = v.parse().unwrap_or_else(|_| bad(n, line)),
+                (Some("max-line"), Some(v)) => {
+                    config.max_line = v.parse().unwrap_or_else(|_| bad(n, line))
+                }
                 _ => bad::<()>(n, line),
             }
         } else if let Some(t) = line.strip_prefix(">> ") {
@@ -137,7 +159,9 @@ fn parse_recording(text: &str, frames: &Frames) -> (Config, Vec<Step>) {
         } else if line.trim() == "close" {
             steps.push(Step::Close);
         } else if let Some(code) = line.strip_prefix("exit ") {
-            steps.push(Step::Exit(code.trim().parse().unwrap_or_else(|_| bad(n, line))));
+            steps.push(Step::Exit(
+                code.trim().parse().unwrap_or_else(|_| bad(n, line)),
+            ));
         } else {
             bad::<()>(n, line);
         }
@@ -154,7 +178,13 @@ async fn replay(path: &Path, frames: &Frames) -> Result<(), String> {
     }
     let (client, server_end) = tokio::io::duplex(1 << 20);
     let (sr, sw) = tokio::io::split(server_end);
-    let session = tokio::spawn(server::run(sr, sw, factory(), config, std::future::pending::<&'static str>()));
+    let session = tokio::spawn(server::run(
+        sr,
+        sw,
+        factory(),
+        config,
+        std::future::pending::<&'static str>(),
+    ));
     let (cr, mut cw) = tokio::io::split(client);
     let mut lines = BufReader::new(cr).lines();
     // Safety net against a hung session; the checks themselves do not depend on timing.
@@ -172,15 +202,23 @@ async fn replay(path: &Path, frames: &Frames) -> Result<(), String> {
                 let _ = cw.write_all(t.as_bytes()).await;
             }
             Step::Expect(want) => {
-                let got = next().await.map_err(|e| format!("step {i}: expected {want:?}: {e}"))?;
+                let got = next()
+                    .await
+                    .map_err(|e| format!("step {i}: expected {want:?}: {e}"))?;
                 if got.trim_end() != want.trim_end() {
-                    return Err(format!("step {i}:\n  expected {want:?}\n  got      {got:?}"));
+                    return Err(format!(
+                        "step {i}:\n  expected {want:?}\n  got      {got:?}"
+                    ));
                 }
             }
             Step::ExpectPrefix(want) => {
-                let got = next().await.map_err(|e| format!("step {i}: expected {want:?}...: {e}"))?;
+                let got = next()
+                    .await
+                    .map_err(|e| format!("step {i}: expected {want:?}...: {e}"))?;
                 if !got.starts_with(&want) {
-                    return Err(format!("step {i}:\n  expected {want:?}...\n  got      {got:?}"));
+                    return Err(format!(
+                        "step {i}:\n  expected {want:?}...\n  got      {got:?}"
+                    ));
                 }
             }
             Step::Close => {
@@ -195,7 +233,9 @@ async fn replay(path: &Path, frames: &Frames) -> Result<(), String> {
                     return Err(format!("step {i}: expected exit {code}, got {outcome:?}"));
                 }
                 if let Ok(extra) = next().await {
-                    return Err(format!("step {i}: unexpected output after the end: {extra:?}"));
+                    return Err(format!(
+                        "step {i}: unexpected output after the end: {extra:?}"
+                    ));
                 }
                 return Ok(());
             }
@@ -213,13 +253,26 @@ async fn replay_all_recordings() {
         .filter(|p| p.extension().is_some_and(|x| x == "trax"))
         .collect();
     files.sort();
-    assert!(files.len() >= 10, "expected the recordings in {}", dir.display());
+    assert!(
+        files.len() >= 10,
+        "expected the recordings in {}",
+        dir.display()
+    );
     let frames = make_frames();
     let mut failures = Vec::new();
     for f in &files {
         if let Err(e) = replay(f, &frames).await {
-            failures.push(format!("{}: {e}", f.file_name().unwrap_or_default().to_string_lossy()));
+            failures.push(format!(
+                "{}: {e}",
+                f.file_name().unwrap_or_default().to_string_lossy()
+            ));
         }
     }
-    assert!(failures.is_empty(), "{} of {} recordings failed:\n{}", failures.len(), files.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {} recordings failed:\n{}",
+        failures.len(),
+        files.len(),
+        failures.join("\n")
+    );
 }

@@ -161,7 +161,11 @@ fn region_outside_the_image_gives_finite_states() {
     assert_eq!(lines.len(), 2, "{lines:?}");
     for l in &lines {
         let v = state_numbers(l);
-        assert_eq!(v.len(), 8, "the default reply is the rotated box as a polygon: {l}");
+        assert_eq!(
+            v.len(),
+            8,
+            "the default reply is the rotated box as a polygon: {l}"
+        );
         assert!(v.iter().all(|x| x.is_finite()), "{l}");
     }
 }

@@ -127,7 +127,9 @@ fn real_sequences_table() {
     };
     let presets = std::env::var("ROTRACK_PRESETS").unwrap_or_else(|_| "default".into());
     let overrides = std::env::var("ROTRACK_SET").unwrap_or_default();
-    let supervised = std::env::var("ROTRACK_SUPERVISED").map(|v| v != "0").unwrap_or(true);
+    let supervised = std::env::var("ROTRACK_SUPERVISED")
+        .map(|v| v != "0")
+        .unwrap_or(true);
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(&root)
         .map(|d| {
             d.filter_map(|e| e.ok().map(|e| e.path()))

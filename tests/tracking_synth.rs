@@ -14,7 +14,9 @@ use tracking_common::iou;
 /// Frames and truth of a synthetic sequence.
 fn sequence(cfg: &SynthConfig) -> Vec<(Planar, RotatedRect)> {
     let seq = generate(cfg);
-    (0..seq.len()).map(|t| (seq.frame(t), seq.truth(t))).collect()
+    (0..seq.len())
+        .map(|t| (seq.frame(t), seq.truth(t)))
+        .collect()
 }
 
 /// Test-only features: per cell the mean grey and four unsigned gradient-orientation bins.
@@ -32,7 +34,8 @@ impl FeatureExtractor for GreyHog {
     }
     fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>) {
         let (c, h, w) = patch.dim();
-        let grey = |i: usize, j: usize| (0..c).map(|k| patch[[k, i, j]]).sum::<f32>() / (255.0 * c as f32);
+        let grey =
+            |i: usize, j: usize| (0..c).map(|k| patch[[k, i, j]]).sum::<f32>() / (255.0 * c as f32);
         out.fill(0.0);
         let (_, oh, ow) = out.dim();
         let norm = 1.0 / (self.cell * self.cell) as f32;
@@ -72,7 +75,8 @@ struct Score {
 
 fn run(preset: &str, seq: &[(Planar, RotatedRect)]) -> Score {
     let params = Params::preset(preset).unwrap();
-    let mut tracker = build_with(&params, Box::new(GreyHog { cell: 4 })).expect("hand-crafted bases always build");
+    let mut tracker = build_with(&params, Box::new(GreyHog { cell: 4 }))
+        .expect("hand-crafted bases always build");
     tracker.initialize(&seq[0].0, seq[0].1).unwrap();
     let (mut ious, mut angs) = (0.0, 0.0);
     let mut size_ratio = vec![1.0];
@@ -98,7 +102,11 @@ fn run(preset: &str, seq: &[(Planar, RotatedRect)]) -> Score {
         angle_err_deg: angs / n,
         size_ratio,
     };
-    let worst = s.size_ratio.iter().map(|r| (r - 1.0).abs()).fold(0.0, f64::max);
+    let worst = s
+        .size_ratio
+        .iter()
+        .map(|r| (r - 1.0).abs())
+        .fold(0.0, f64::max);
     eprintln!(
         "{preset}: mean IoU {:.3}, angle error {:.2}°, worst size error {:.3}",
         s.iou, s.angle_err_deg, worst
@@ -114,7 +122,11 @@ fn rotation_presets_follow_a_spinning_target_and_beat_their_base() {
         let r = run(dsr, &seq);
         let b = run(ds, &seq);
         assert!(r.iou >= 0.7, "{dsr}: mean IoU {}", r.iou);
-        assert!(r.angle_err_deg <= 5.0, "{dsr}: mean angle error {}", r.angle_err_deg);
+        assert!(
+            r.angle_err_deg <= 5.0,
+            "{dsr}: mean angle error {}",
+            r.angle_err_deg
+        );
         assert!(r.iou > b.iou, "{dsr} {} vs {ds} {}", r.iou, b.iou);
     }
 }
@@ -135,7 +147,10 @@ fn scale_change_is_followed() {
         assert!(s.iou >= 0.6, "{preset}: mean IoU {}", s.iou);
         for t in [peak, trough, seq.len() - 1] {
             let r = s.size_ratio[t];
-            assert!((r - 1.0).abs() < 0.1, "{preset}: size ratio {r} at frame {t}");
+            assert!(
+                (r - 1.0).abs() < 0.1,
+                "{preset}: size ratio {r} at frame {t}"
+            );
         }
     }
 }
@@ -169,13 +184,23 @@ fn rotation_penalty_holds_the_angle_back() {
         let mut turned = 0.0f64;
         for (frame, _) in &seq[1..] {
             let e = tracker.update(frame).unwrap();
-            turned = turned.max(wrap_angle(e.region.angle - seq[0].1.angle).abs().to_degrees());
+            turned = turned.max(
+                wrap_angle(e.region.angle - seq[0].1.angle)
+                    .abs()
+                    .to_degrees(),
+            );
         }
         turned
     };
     let (free, held) = (run_with(1.0), run_with(1e-6));
-    let truth = seq.iter().map(|(_, t)| wrap_angle(t.angle - seq[0].1.angle).abs().to_degrees()).fold(0.0, f64::max);
+    let truth = seq
+        .iter()
+        .map(|(_, t)| wrap_angle(t.angle - seq[0].1.angle).abs().to_degrees())
+        .fold(0.0, f64::max);
     eprintln!("largest turn: truth {truth:.1}°, penalty 1 {free:.1}°, penalty 1e-6 {held:.1}°");
     assert!(free > 0.7 * truth, "penalty 1 turned {free}° of {truth}°");
-    assert!(held < 0.3 * truth, "penalty 1e-6 still turned {held}° of {truth}°");
+    assert!(
+        held < 0.3 * truth,
+        "penalty 1e-6 still turned {held}° of {truth}°"
+    );
 }

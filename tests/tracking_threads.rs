@@ -8,10 +8,17 @@ use rotrack::tracking::{Estimate, Params, build};
 /// Every estimate of `preset` over the sequence, run inside a pool of `threads` threads.
 fn estimates(preset: &str, threads: usize) -> Vec<Estimate> {
     let seq = generate(&SynthConfig::rotating());
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
     pool.install(|| {
         let mut tracker = build(&Params::preset(preset).expect("preset")).expect("tracker");
-        let mut out = vec![tracker.initialize(&seq.frame(0), seq.truth(0)).expect("initialise")];
+        let mut out = vec![
+            tracker
+                .initialize(&seq.frame(0), seq.truth(0))
+                .expect("initialise"),
+        ];
         for t in 1..seq.len().min(40) {
             out.push(tracker.update(&seq.frame(t)).expect("update"));
         }
@@ -21,7 +28,14 @@ fn estimates(preset: &str, threads: usize) -> Vec<Estimate> {
 
 #[test]
 fn one_and_two_threads_give_identical_estimates() {
-    for preset in ["default", "siamfc", "siamfc-ds", "siamfc-dsr", "cfnet-ds", "cfnet-dsr"] {
+    for preset in [
+        "default",
+        "siamfc",
+        "siamfc-ds",
+        "siamfc-dsr",
+        "cfnet-ds",
+        "cfnet-dsr",
+    ] {
         let single = estimates(preset, 1);
         let parallel = estimates(preset, 2);
         assert_eq!(single.len(), parallel.len());
@@ -30,6 +44,11 @@ fn one_and_two_threads_give_identical_estimates() {
         }
         // The sequence moves the target: a tracker stuck at its start would make this test vacuous.
         let (first, last) = (single[0].region, single[single.len() - 1].region);
-        assert!((first.cx - last.cx).abs() + (first.cy - last.cy).abs() + (first.angle - last.angle).abs() > 1e-3);
+        assert!(
+            (first.cx - last.cx).abs()
+                + (first.cy - last.cy).abs()
+                + (first.angle - last.angle).abs()
+                > 1e-3
+        );
     }
 }

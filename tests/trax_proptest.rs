@@ -19,9 +19,14 @@ fn kind() -> impl Strategy<Value = MessageType> {
 /// (the protocol itself cannot tell those from properties).
 fn arg() -> impl Strategy<Value = String> {
     any::<String>().prop_map(|s| {
-        let valid_key_before_eq =
-            s.split_once('=').is_some_and(|(k, _)| rotrack::trax::message::is_valid_key(k.as_bytes()));
-        if valid_key_before_eq { format!("-{s}") } else { s }
+        let valid_key_before_eq = s
+            .split_once('=')
+            .is_some_and(|(k, _)| rotrack::trax::message::is_valid_key(k.as_bytes()));
+        if valid_key_before_eq {
+            format!("-{s}")
+        } else {
+            s
+        }
     })
 }
 

@@ -46,7 +46,13 @@ pub struct CropSpec {
 /// Works on the raw slices (a frame not in standard layout is copied once): samples whose four
 /// taps are inside the frame skip the per-tap bounds test; the arithmetic and its order are the
 /// same on both paths, so the result does not depend on which path a sample takes.
-pub fn crop_into(frame: ArrayView3<f32>, spec: &CropSpec, fill: [f32; 3], order: ChannelOrder, out: &mut Array3<f32>) {
+pub fn crop_into(
+    frame: ArrayView3<f32>,
+    spec: &CropSpec,
+    fill: [f32; 3],
+    order: ChannelOrder,
+    out: &mut Array3<f32>,
+) {
     let (fc, fh, fw) = frame.dim();
     let (_, oh, ow) = out.dim();
     let src = order.sources(fc);
@@ -54,7 +60,11 @@ pub fn crop_into(frame: ArrayView3<f32>, spec: &CropSpec, fill: [f32; 3], order:
         ChannelOrder::Rgb => fill,
         ChannelOrder::Bgr => [fill[2], fill[1], fill[0]],
     };
-    if fc == 0 || fh == 0 || fw == 0 || !(spec.side.is_finite() && spec.cx.is_finite() && spec.cy.is_finite()) {
+    if fc == 0
+        || fh == 0
+        || fw == 0
+        || !(spec.side.is_finite() && spec.cx.is_finite() && spec.cy.is_finite())
+    {
         for (k, mut plane) in out.outer_iter_mut().enumerate() {
             plane.fill(fill_net[k.min(2)]);
         }
@@ -98,7 +108,12 @@ pub fn crop_into(frame: ArrayView3<f32>, spec: &CropSpec, fill: [f32; 3], order:
                 continue;
             }
             let (x0, y0) = (xf as i64, yf as i64);
-            let weights = [(1.0 - ax) * (1.0 - ay), ax * (1.0 - ay), (1.0 - ax) * ay, ax * ay];
+            let weights = [
+                (1.0 - ax) * (1.0 - ay),
+                ax * (1.0 - ay),
+                (1.0 - ax) * ay,
+                ax * ay,
+            ];
             if x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h {
                 let base = y0 as usize * fw + x0 as usize;
                 let taps = [base, base + 1, base + fw, base + fw + 1];
@@ -211,8 +226,18 @@ mod tests {
                 let (x, y) = (spec.cx + c * u - s * v, spec.cy + s * u + c * v);
                 let (xf, yf) = (x.floor(), y.floor());
                 let (ax, ay) = ((x - xf) as f32, (y - yf) as f32);
-                let weights = [(1.0 - ax) * (1.0 - ay), ax * (1.0 - ay), (1.0 - ax) * ay, ax * ay];
-                let corners = [(xf, yf), (xf + 1.0, yf), (xf, yf + 1.0), (xf + 1.0, yf + 1.0)];
+                let weights = [
+                    (1.0 - ax) * (1.0 - ay),
+                    ax * (1.0 - ay),
+                    (1.0 - ax) * ay,
+                    ax * ay,
+                ];
+                let corners = [
+                    (xf, yf),
+                    (xf + 1.0, yf),
+                    (xf, yf + 1.0),
+                    (xf + 1.0, yf + 1.0),
+                ];
                 for k in 0..3 {
                     let mut acc = 0.0f32;
                     for (&(xx, yy), &wt) in corners.iter().zip(&weights) {
@@ -247,13 +272,19 @@ mod tests {
             (50.0, 35.0, 90.0, 2.5),
             (-30.0, 10.0, 25.0, 0.2),
         ] {
-            let spec = CropSpec { cx, cy, side, angle };
+            let spec = CropSpec {
+                cx,
+                cy,
+                side,
+                angle,
+            };
             for (f, order) in [
                 (&frame, ChannelOrder::Bgr),
                 (&frame, ChannelOrder::Rgb),
                 (&grey, ChannelOrder::Bgr),
             ] {
-                let (mut fast, mut plain) = (Array3::zeros((3, 17, 17)), Array3::zeros((3, 17, 17)));
+                let (mut fast, mut plain) =
+                    (Array3::zeros((3, 17, 17)), Array3::zeros((3, 17, 17)));
                 crop_into(f.view(), &spec, [1.0, 2.0, 3.0], order, &mut fast);
                 crop_reference(f.view(), &spec, [1.0, 2.0, 3.0], order, &mut plain);
                 assert_eq!(fast, plain, "{spec:?} {order:?}");

@@ -10,10 +10,14 @@ use ndarray::{Array2, Array3, ArrayView2};
 use rayon::prelude::*;
 
 use super::crop::{CropSpec, channel_mean, crop_into};
-use super::network::{BackboneError, EXEMPLAR, HeadOutput, INSTANCE, Lane, Networks, SCORE_CELLS, TEMPLATE_CELLS};
+use super::network::{
+    BackboneError, EXEMPLAR, HeadOutput, INSTANCE, Lane, Networks, SCORE_CELLS, TEMPLATE_CELLS,
+};
 use crate::geometry::{Point, RotatedRect};
 use crate::imaging::Planar;
-use crate::tracking::consistency::{Displacement, fuse_maps, gaussian_weights, nearest_angles, pick_candidate};
+use crate::tracking::consistency::{
+    Displacement, fuse_maps, gaussian_weights, nearest_angles, pick_candidate,
+};
 use crate::tracking::nano::{ChannelOrder, NanoParams};
 use crate::tracking::{Estimate, TrackError, Tracker};
 
@@ -36,14 +40,18 @@ pub fn build(params: &NanoParams) -> Result<Box<dyn Tracker>, TrackError> {
 pub fn resolve_model_dir(param: Option<&Path>) -> Result<PathBuf, TrackError> {
     let base = match param {
         Some(p) => p.to_path_buf(),
-        None => std::env::var_os(MODELS_ENV).map(PathBuf::from).ok_or_else(|| {
-            TrackError::Unavailable(format!(
-                "no model directory: set model_dir or the {MODELS_ENV} environment variable"
-            ))
-        })?,
+        None => std::env::var_os(MODELS_ENV)
+            .map(PathBuf::from)
+            .ok_or_else(|| {
+                TrackError::Unavailable(format!(
+                    "no model directory: set model_dir or the {MODELS_ENV} environment variable"
+                ))
+            })?,
     };
     let nested = base.join(NANO_SUBDIR);
-    if !base.join(super::network::BACKBONE_FILE).is_file() && nested.join(super::network::BACKBONE_FILE).is_file() {
+    if !base.join(super::network::BACKBONE_FILE).is_file()
+        && nested.join(super::network::BACKBONE_FILE).is_file()
+    {
         Ok(nested)
     } else {
         Ok(base)
@@ -87,7 +95,11 @@ struct Worker<'a> {
 }
 
 /// One worker per lane, at most `jobs` of them (and at least one).
-fn workers<'a>(lanes: &'a mut [Lane], crops: &'a mut [Array3<f32>], jobs: usize) -> Vec<Worker<'a>> {
+fn workers<'a>(
+    lanes: &'a mut [Lane],
+    crops: &'a mut [Array3<f32>],
+    jobs: usize,
+) -> Vec<Worker<'a>> {
     let mut workers: Vec<Worker> = lanes
         .iter_mut()
         .zip(crops.iter_mut())
@@ -114,7 +126,10 @@ fn on_lanes<J: Sync, R: Send>(
     let mut workers = workers(lanes, crops, jobs.len());
     let n = workers.len();
     let run = |(l, w): (usize, &mut Worker)| -> Vec<(usize, Result<R, BackboneError>)> {
-        (l..jobs.len()).step_by(n).map(|i| (i, f(w, &jobs[i]))).collect()
+        (l..jobs.len())
+            .step_by(n)
+            .map(|i| (i, f(w, &jobs[i])))
+            .collect()
     };
     let per_lane: Vec<Vec<(usize, Result<R, BackboneError>)>> = if n > 1 {
         workers.par_iter_mut().enumerate().map(run).collect()
@@ -155,8 +170,10 @@ fn search_then_heads(
 ) -> Result<(Vec<Array3<f32>>, Vec<HeadOutput>), TrackError> {
     let n_search = passes.sides.len();
     let total = n_search + zs.len();
-    let features: Vec<OnceLock<Result<Array3<f32>, BackboneError>>> = (0..n_search).map(|_| OnceLock::new()).collect();
-    let heads: Vec<OnceLock<Result<HeadOutput, BackboneError>>> = zs.iter().map(|_| OnceLock::new()).collect();
+    let features: Vec<OnceLock<Result<Array3<f32>, BackboneError>>> =
+        (0..n_search).map(|_| OnceLock::new()).collect();
+    let heads: Vec<OnceLock<Result<HeadOutput, BackboneError>>> =
+        zs.iter().map(|_| OnceLock::new()).collect();
     let next = AtomicUsize::new(0);
     let first_done = (Mutex::new(false), Condvar::new());
     let work = |w: &mut Worker| {
@@ -166,7 +183,13 @@ fn search_then_heads(
                 break;
             }
             if i < n_search {
-                let r = search_job(w, passes.frame, passes.target, passes.sides[i], passes.channels);
+                let r = search_job(
+                    w,
+                    passes.frame,
+                    passes.target,
+                    passes.sides[i],
+                    passes.channels,
+                );
                 let _ = features[i].set(r);
                 if i == 0 {
                     let (done, cv) = &first_done;
@@ -294,7 +317,9 @@ fn hanning(n: usize) -> Vec<f32> {
         return vec![1.0; n];
     }
     (0..n)
-        .map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos()) as f32)
+        .map(|i| {
+            (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos()) as f32
+        })
         .collect()
 }
 
@@ -347,7 +372,11 @@ fn upright(r: RotatedRect) -> RotatedRect {
     if !k.is_finite() {
         return r;
     }
-    let (w, h) = if (k as i64) % 2 == 0 { (r.w, r.h) } else { (r.h, r.w) };
+    let (w, h) = if (k as i64) % 2 == 0 {
+        (r.w, r.h)
+    } else {
+        (r.h, r.w)
+    };
     RotatedRect::new(r.cx, r.cy, w, h, r.angle - k * quarter)
 }
 
@@ -370,7 +399,9 @@ impl NanoTracker {
             hann,
             target: None,
             template_crop: Array3::zeros((3, EXEMPLAR, EXEMPLAR)),
-            search_crops: (0..lanes).map(|_| Array3::zeros((3, INSTANCE, INSTANCE))).collect(),
+            search_crops: (0..lanes)
+                .map(|_| Array3::zeros((3, INSTANCE, INSTANCE)))
+                .collect(),
             times: StageTimes::default(),
         })
     }
@@ -432,7 +463,13 @@ impl NanoTracker {
         jobs: &[J],
         f: impl Fn(&mut Worker, &J) -> Result<R, BackboneError> + Sync,
     ) -> Result<Vec<R>, TrackError> {
-        on_lanes(self.nets.lanes_mut(), &mut self.search_crops, &mut self.times, jobs, f)
+        on_lanes(
+            self.nets.lanes_mut(),
+            &mut self.search_crops,
+            &mut self.times,
+            jobs,
+            f,
+        )
     }
 
     /// One update; `t` changes only after every network run succeeded.
@@ -447,7 +484,9 @@ impl NanoTracker {
         let n_scales = p.scales.count.max(1);
         let mid = (n_scales - 1) as f64 / 2.0;
         let other_scales: Vec<usize> = if n_scales > 1 && p.scales.passes {
-            (0..n_scales).filter(|&i| (i as f64 - mid).abs() >= 1e-9).collect()
+            (0..n_scales)
+                .filter(|&i| (i as f64 - mid).abs() >= 1e-9)
+                .collect()
         } else {
             Vec::new()
         };
@@ -514,12 +553,17 @@ impl NanoTracker {
             let mut order: Vec<usize> = (0..angle_maps.len()).collect();
             order.sort_by(|&a, &b| peaks[b].total_cmp(&peaks[a]));
             order.truncate(p.rotation.candidates.max(1));
-            let views: Vec<ArrayView2<f32>> = angle_maps.iter().map(|m| m.windowed.view()).collect();
+            let views: Vec<ArrayView2<f32>> =
+                angle_maps.iter().map(|m| m.windowed.view()).collect();
             // Candidate positions in score-map cells: `pick_candidate` floors the displacement at one
             // unit, so candidates on the previous cell or a neighbour compete on score alone (in
             // pixels, the one whose grid point happens to sit on the previous centre wins ~16-fold).
             let cell = STRIDE * crop_to_frame;
-            let cell = if cell.is_finite() && cell > 0.0 { cell } else { 1.0 };
+            let cell = if cell.is_finite() && cell > 0.0 {
+                cell
+            } else {
+                1.0
+            };
             let mut candidates = Vec::with_capacity(order.len());
             let mut fused_maps = Vec::with_capacity(order.len());
             for &m in &order {
@@ -576,7 +620,9 @@ impl NanoTracker {
                 maps.push(sc.windowed.clone());
                 scale_scored.push(Some(sc));
             }
-            let best = (0..n).max_by(|&a, &b| peaks[a].total_cmp(&peaks[b])).unwrap_or(0);
+            let best = (0..n)
+                .max_by(|&a, &b| peaks[a].total_cmp(&peaks[b]))
+                .unwrap_or(0);
             let w = gaussian_weights(n, best as f64, p.scales.sigma);
             let views: Vec<ArrayView2<f32>> = maps.iter().map(|m| m.view()).collect();
             let mut fused = Array2::zeros((SCORE_CELLS, SCORE_CELLS));
@@ -669,12 +715,21 @@ impl Tracker for NanoTracker {
                 side: s_z,
                 angle: region.angle - rel,
             };
-            crop_into(frame.view(), &spec, fill, self.params.channels, &mut self.template_crop);
+            crop_into(
+                frame.view(),
+                &spec,
+                fill,
+                self.params.channels,
+                &mut self.template_crop,
+            );
             let z = self
                 .nets
                 .template_features(self.template_crop.view())
                 .map_err(backbone_err)?;
-            debug_assert_eq!(z.dim(), (super::network::CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS));
+            debug_assert_eq!(
+                z.dim(),
+                (super::network::CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS)
+            );
             bank.push(z);
         }
         let centre = Point::new(region.cx, region.cy);
@@ -731,7 +786,10 @@ mod tests {
         assert_eq!(grid_point(15, 15), (112.0, 112.0));
         // Row 2, column 10: grid point (32, −96); l, t, r, b = 10, 20, 30, 40 give corners
         // (22, −116) and (62, −56).
-        assert_eq!(decode_cell(2, 10, [10.0, 20.0, 30.0, 40.0]), (42.0, -86.0, 40.0, 60.0));
+        assert_eq!(
+            decode_cell(2, 10, [10.0, 20.0, 30.0, 40.0]),
+            (42.0, -86.0, 40.0, 60.0)
+        );
     }
 
     #[test]
@@ -746,7 +804,11 @@ mod tests {
             (60.0, 20.0, 50.0, -30.0),
         ] {
             let r = upright(RotatedRect::new(100.0, 80.0, w, h, angle * d));
-            assert!((r.angle - want_angle * d).abs() < 1e-9, "{angle}: got {}", r.angle / d);
+            assert!(
+                (r.angle - want_angle * d).abs() < 1e-9,
+                "{angle}: got {}",
+                r.angle / d
+            );
             assert_eq!((r.cx, r.cy), (100.0, 80.0));
             // Same box: the corner set is unchanged (up to order).
             let before = RotatedRect::new(100.0, 80.0, w, h, angle * d).corners();

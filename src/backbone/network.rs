@@ -32,7 +32,10 @@ pub enum BackboneError {
     #[error("cannot load {path}: {message}")]
     Load { path: PathBuf, message: String },
     #[error("inference failed in the {stage} network: {message}")]
-    Inference { stage: &'static str, message: String },
+    Inference {
+        stage: &'static str,
+        message: String,
+    },
     #[error("{stage} input has shape {got:?}, expected {expected:?}")]
     Shape {
         stage: &'static str,
@@ -96,7 +99,11 @@ fn load_plan(path: &Path, inputs: &[[usize; 4]]) -> Result<Plan, BackboneError> 
             .with_input_fact(k, InferenceFact::dt_shape(f32::datum_type(), *shape))
             .map_err(err)?;
     }
-    model.into_optimized().map_err(err)?.into_runnable().map_err(err)
+    model
+        .into_optimized()
+        .map_err(err)?
+        .into_runnable()
+        .map_err(err)
 }
 
 /// Input shapes of the head (batch 1: a batch-`n` plan, with the head's literal batch of 1 in its
@@ -113,7 +120,11 @@ fn spawn(plan: &Plan, path: &Path) -> Result<State, BackboneError> {
     })
 }
 
-fn check_shape(stage: &'static str, got: &[usize], expected: &[usize]) -> Result<(), BackboneError> {
+fn check_shape(
+    stage: &'static str,
+    got: &[usize],
+    expected: &[usize],
+) -> Result<(), BackboneError> {
     if got == expected {
         Ok(())
     } else {
@@ -134,7 +145,11 @@ fn inference(stage: &'static str) -> impl Fn(TractError) -> BackboneError {
 
 /// `data` (checked to be of shape `shape`) as a `(1, c, h, w)` tensor: one copy, into the
 /// tensor's aligned buffer.
-fn tensor(stage: &'static str, data: ArrayView3<f32>, shape: [usize; 3]) -> Result<TValue, BackboneError> {
+fn tensor(
+    stage: &'static str,
+    data: ArrayView3<f32>,
+    shape: [usize; 3],
+) -> Result<TValue, BackboneError> {
     check_shape(stage, data.shape(), &shape)?;
     let contiguous = data.as_standard_layout();
     let slice = contiguous.as_slice().ok_or(BackboneError::Inference {
@@ -147,12 +162,20 @@ fn tensor(stage: &'static str, data: ArrayView3<f32>, shape: [usize; 3]) -> Resu
 }
 
 /// A `(1, c, h, w)` output as an array of shape `expected`.
-fn output3(stage: &'static str, v: &TValue, expected: [usize; 3]) -> Result<Array3<f32>, BackboneError> {
+fn output3(
+    stage: &'static str,
+    v: &TValue,
+    expected: [usize; 3],
+) -> Result<Array3<f32>, BackboneError> {
     let inf = |message: String| BackboneError::Inference { stage, message };
-    let view = v.to_plain_array_view::<f32>().map_err(|e| inf(format!("{e:#}")))?;
+    let view = v
+        .to_plain_array_view::<f32>()
+        .map_err(|e| inf(format!("{e:#}")))?;
     let shape = view.shape().to_vec();
     if shape != [1, expected[0], expected[1], expected[2]] {
-        return Err(inf(format!("output shape {shape:?}, expected [1, {expected:?}]")));
+        return Err(inf(format!(
+            "output shape {shape:?}, expected [1, {expected:?}]"
+        )));
     }
     let flat: Vec<f32> = match view.as_slice() {
         Some(s) => s.to_vec(),
@@ -162,11 +185,19 @@ fn output3(stage: &'static str, v: &TValue, expected: [usize; 3]) -> Result<Arra
 }
 
 /// Runs `state` on `inputs`.
-fn run_state(stage: &'static str, state: &mut State, inputs: TVec<TValue>) -> Result<TVec<TValue>, BackboneError> {
+fn run_state(
+    stage: &'static str,
+    state: &mut State,
+    inputs: TVec<TValue>,
+) -> Result<TVec<TValue>, BackboneError> {
     state.run(inputs).map_err(inference(stage))
 }
 
-fn first_features(stage: &'static str, out: TVec<TValue>, cells: usize) -> Result<Array3<f32>, BackboneError> {
+fn first_features(
+    stage: &'static str,
+    out: TVec<TValue>,
+    cells: usize,
+) -> Result<Array3<f32>, BackboneError> {
     let first = out.first().ok_or(BackboneError::Inference {
         stage,
         message: "no output".into(),
@@ -183,7 +214,11 @@ impl Lane {
     }
 
     /// Runs the head on template features `(48, 8, 8)` and search features `(48, 16, 16)`.
-    pub fn head(&mut self, template: ArrayView3<f32>, search: ArrayView3<f32>) -> Result<HeadOutput, BackboneError> {
+    pub fn head(
+        &mut self,
+        template: ArrayView3<f32>,
+        search: ArrayView3<f32>,
+    ) -> Result<HeadOutput, BackboneError> {
         let z = tensor("head", template, [CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS])?;
         let x = tensor("head", search, [CHANNELS, SCORE_CELLS, SCORE_CELLS])?;
         let out = run_state("head", &mut self.head, tvec![z, x])?;
@@ -253,7 +288,10 @@ impl Networks {
     }
 
     /// Template features `(48, 8, 8)` of a `(3, 127, 127)` crop (raw 0–255, network channel order).
-    pub fn template_features(&mut self, crop: ArrayView3<f32>) -> Result<Array3<f32>, BackboneError> {
+    pub fn template_features(
+        &mut self,
+        crop: ArrayView3<f32>,
+    ) -> Result<Array3<f32>, BackboneError> {
         let input = tensor("template", crop, [3, EXEMPLAR, EXEMPLAR])?;
         let out = run_state("template", &mut self.template, tvec![input])?;
         first_features("template", out, TEMPLATE_CELLS)
@@ -265,7 +303,11 @@ impl Networks {
     }
 
     /// The head on the first lane (see [`Lane::head`]).
-    pub fn head(&mut self, template: ArrayView3<f32>, search: ArrayView3<f32>) -> Result<HeadOutput, BackboneError> {
+    pub fn head(
+        &mut self,
+        template: ArrayView3<f32>,
+        search: ArrayView3<f32>,
+    ) -> Result<HeadOutput, BackboneError> {
         self.lane0()?.head(template, search)
     }
 }

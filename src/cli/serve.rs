@@ -76,14 +76,20 @@ pub fn run(args: ServeArgs) -> anyhow::Result<i32> {
         params.nano.model_dir = Some(dir.clone());
     }
     for kv in &args.set {
-        let (k, v) = kv.split_once('=').with_context(|| format!("--set '{kv}': expected KEY=VALUE"))?;
+        let (k, v) = kv
+            .split_once('=')
+            .with_context(|| format!("--set '{kv}': expected KEY=VALUE"))?;
         params.set(k.trim(), v.trim())?;
     }
     if !(args.connect_timeout.is_finite() && args.connect_timeout >= 0.0) {
         anyhow::bail!("--connect-timeout must be a non-negative number of seconds");
     }
     let config = Config {
-        version: if args.trax_version == 3 { Version::V3 } else { Version::V4 },
+        version: if args.trax_version == 3 {
+            Version::V3
+        } else {
+            Version::V4
+        },
         multiobject: !args.single_object,
         name: args.name.clone(),
         output: match args.output {
@@ -100,7 +106,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<i32> {
         timeout: Duration::from_secs_f64(args.connect_timeout),
     };
     let factory = Arc::new(ParamsFactory::new(params, tracking::build));
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
     let code = rt.block_on(serve(config, factory, retry));
     // stdin is read on a blocking thread that cannot be cancelled: do not wait for it.
     rt.shutdown_background();
@@ -128,9 +136,22 @@ async fn serve(config: Config, factory: Arc<ParamsFactory>, retry: RetryPolicy) 
                 return exit::CONNECTION;
             }
         },
-        None => server::run_reporting(tokio::io::stdin(), tokio::io::stdout(), factory, config, shutdown).await,
+        None => {
+            server::run_reporting(
+                tokio::io::stdin(),
+                tokio::io::stdout(),
+                factory,
+                config,
+                shutdown,
+            )
+            .await
+        }
     };
-    tracing::debug!("session ended: {:?}; prefetch: {}", report.outcome, report.prefetch);
+    tracing::debug!(
+        "session ended: {:?}; prefetch: {}",
+        report.outcome,
+        report.prefetch
+    );
     report.outcome.exit_code()
 }
 
@@ -159,7 +180,10 @@ fn init_logging(args: &ServeArgs) -> anyhow::Result<()> {
         Some(l) => EnvFilter::try_new(l).with_context(|| format!("--log-level '{l}'"))?,
         None => EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("warn")),
     };
-    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_ansi(false).with_target(false);
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_ansi(false)
+        .with_target(false);
     let res = match &args.log_file {
         Some(path) => {
             let file = std::fs::OpenOptions::new()

@@ -51,9 +51,13 @@ pub fn run(args: SynthArgs) -> anyhow::Result<i32> {
     };
     let mut written = Vec::new();
     for kind in &kinds {
-        let mut cfg = SynthConfig::by_name(kind).with_context(|| format!("unknown synthetic kind {kind}"))?;
+        let mut cfg =
+            SynthConfig::by_name(kind).with_context(|| format!("unknown synthetic kind {kind}"))?;
         if args.width.is_some() || args.height.is_some() {
-            let (w, h) = (args.width.unwrap_or(cfg.width), args.height.unwrap_or(cfg.height));
+            let (w, h) = (
+                args.width.unwrap_or(cfg.width),
+                args.height.unwrap_or(cfg.height),
+            );
             cfg = cfg.resized(w, h);
         }
         if let Some(n) = args.frames {
@@ -63,7 +67,11 @@ pub fn run(args: SynthArgs) -> anyhow::Result<i32> {
             cfg.seed = s;
         }
         if let Some(f) = &args.format {
-            cfg.format = if f == "png" { FrameFormat::Png } else { FrameFormat::Jpg };
+            cfg.format = if f == "png" {
+                FrameFormat::Png
+            } else {
+                FrameFormat::Jpg
+            };
         }
         if let Some(n) = args.noise {
             cfg.noise_sigma = n;
@@ -139,7 +147,11 @@ mod tests {
         let one = dir.path().join("one");
         assert_eq!(run(args(one.clone())).unwrap(), 0);
         let meta = std::fs::read_to_string(one.join("sequence")).unwrap();
-        assert!(meta.contains("name=rotating") && meta.contains("width=160") && meta.contains("length=3"));
+        assert!(
+            meta.contains("name=rotating")
+                && meta.contains("width=160")
+                && meta.contains("length=3")
+        );
         assert!(one.join("color/00000003.png").exists());
         let ds = dir.path().join("ds");
         let a = SynthArgs {
@@ -149,7 +161,10 @@ mod tests {
         };
         assert_eq!(run(a).unwrap(), 0);
         let list = std::fs::read_to_string(ds.join("list.txt")).unwrap();
-        assert_eq!(list.lines().collect::<Vec<_>>(), SynthConfig::KINDS.to_vec());
+        assert_eq!(
+            list.lines().collect::<Vec<_>>(),
+            SynthConfig::KINDS.to_vec()
+        );
         let img = crate::imaging::decode::load(&ds.join("occluded/color/00000001.png")).unwrap();
         assert_eq!(img.dim(), (1, 120, 160));
         // Invalid settings are reported, not panicked on.

@@ -115,11 +115,7 @@ pub fn write(root: &Path, seq: &str, traj: &Trajectory, info: &RunInfo) -> std::
         &with_suffix(&b, "_confidence.value"),
         values(&traj.confidence, 6).as_bytes(),
     )?;
-    let text: String = traj
-        .regions
-        .iter()
-        .map(|r| r.to_text() + "\n")
-        .collect();
+    let text: String = traj.regions.iter().map(|r| r.to_text() + "\n").collect();
     write_atomic(&with_suffix(&b, ".txt"), text.as_bytes())
 }
 

@@ -11,7 +11,14 @@ use ndarray::{Array3, ArrayView3};
 
 /// Averages each channel of `patch` over `cell × cell` blocks into `means` (`ch × ncy × ncx`,
 /// channel-major).
-pub(crate) fn cell_means(src: &[f32], ch: usize, h: usize, w: usize, cell: usize, means: &mut Vec<f32>) {
+pub(crate) fn cell_means(
+    src: &[f32],
+    ch: usize,
+    h: usize,
+    w: usize,
+    cell: usize,
+    means: &mut Vec<f32>,
+) {
     let (ncy, ncx) = (h / cell, w / cell);
     means.clear();
     means.resize(ch * ncy * ncx, 0.0);
@@ -86,7 +93,10 @@ impl FeatureExtractor for Grey {
 
     /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated.
     fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>) {
-        super::ensure_shape(out, (1, patch.dim().1 / self.cell, patch.dim().2 / self.cell));
+        super::ensure_shape(
+            out,
+            (1, patch.dim().1 / self.cell, patch.dim().2 / self.cell),
+        );
         if let Some(o) = out.as_slice_mut() {
             self.extract_slice(patch, o);
         }
@@ -130,7 +140,11 @@ impl Lab {
 pub(crate) fn lab_from_means(m: &[f32], ch: usize, out: &mut [f32]) {
     let n = out.len() / 3;
     for c in 0..n {
-        let rgb = if ch >= 3 { [m[c], m[n + c], m[2 * n + c]] } else { [m[c]; 3] };
+        let rgb = if ch >= 3 {
+            [m[c], m[n + c], m[2 * n + c]]
+        } else {
+            [m[c]; 3]
+        };
         let [l, a, b] = srgb_to_lab(rgb);
         out[c] = l / 100.0 - 0.5;
         out[n + c] = a / 200.0;
@@ -149,7 +163,10 @@ impl FeatureExtractor for Lab {
 
     /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated.
     fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>) {
-        super::ensure_shape(out, (3, patch.dim().1 / self.cell, patch.dim().2 / self.cell));
+        super::ensure_shape(
+            out,
+            (3, patch.dim().1 / self.cell, patch.dim().2 / self.cell),
+        );
         if let Some(o) = out.as_slice_mut() {
             self.extract_slice(patch, o);
         }

@@ -124,12 +124,18 @@ impl Fhog {
             // Pass 1: centred differences of every channel, keeping the strongest per pixel.
             for k in 0..ch {
                 let p = &src[k * plane..(k + 1) * plane];
-                let (up, mid, down) = (&p[ym * w..(ym + 1) * w], &p[y * w..(y + 1) * w], &p[yp * w..(yp + 1) * w]);
+                let (up, mid, down) = (
+                    &p[ym * w..(ym + 1) * w],
+                    &p[y * w..(y + 1) * w],
+                    &p[yp * w..(yp + 1) * w],
+                );
                 row_gradient(k == 0, up, mid, down, gx, gy, gm);
             }
             // Pass 2: magnitude, the two orientation bins and their shares.
             let shares = m0s.iter_mut().zip(m1s.iter_mut()).zip(bins.iter_mut());
-            for (((m0, m1), bin), (&g2, (&dy, &dx))) in shares.zip(gm.iter().zip(gy.iter().zip(gx.iter()))) {
+            for (((m0, m1), bin), (&g2, (&dy, &dx))) in
+                shares.zip(gm.iter().zip(gy.iter().zip(gx.iter())))
+            {
                 let mag = g2.sqrt() * scale;
                 let b = atan2_positive(dy, dx) * bins_per_radian;
                 // `b` lies in [0, 18]: truncation is the floor (and avoids a libm call); bin 18 is bin 0.
@@ -165,11 +171,12 @@ impl Fhog {
     fn normalise(&mut self, ncy: usize, ncx: usize, out: &mut [f32]) {
         let ncells = ncy * ncx;
         self.energy.clear();
-        self.energy.extend(self.hist.chunks_exact(SENSITIVE).map(|hc| {
-            (0..INSENSITIVE)
-                .map(|o| (hc[o] + hc[o + INSENSITIVE]).powi(2))
-                .sum::<f32>()
-        }));
+        self.energy
+            .extend(self.hist.chunks_exact(SENSITIVE).map(|hc| {
+                (0..INSENSITIVE)
+                    .map(|o| (hc[o] + hc[o + INSENSITIVE]).powi(2))
+                    .sum::<f32>()
+            }));
         let e = &self.energy;
         let clip = self.clip;
         for cy in 0..ncy {
@@ -177,7 +184,9 @@ impl Fhog {
             for cx in 0..ncx {
                 let (xm, xp) = (cx.saturating_sub(1), (cx + 1).min(ncx - 1));
                 let at = |y: usize, x: usize| e[y * ncx + x];
-                let block = |y: usize, x: usize| 1.0 / (at(cy, cx) + at(cy, x) + at(y, cx) + at(y, x) + EPS).sqrt();
+                let block = |y: usize, x: usize| {
+                    1.0 / (at(cy, cx) + at(cy, x) + at(y, cx) + at(y, x) + EPS).sqrt()
+                };
                 let norms = [block(yp, xp), block(ym, xp), block(yp, xm), block(ym, xm)];
                 let c = cy * ncx + cx;
                 let hc = &self.hist[c * SENSITIVE..(c + 1) * SENSITIVE];
@@ -215,7 +224,11 @@ impl FeatureExtractor for Fhog {
 
     /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated.
     fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>) {
-        let dim = (FHOG_CHANNELS, patch.dim().1 / self.cell, patch.dim().2 / self.cell);
+        let dim = (
+            FHOG_CHANNELS,
+            patch.dim().1 / self.cell,
+            patch.dim().2 / self.cell,
+        );
         super::ensure_shape(out, dim);
         if let Some(o) = out.as_slice_mut() {
             self.extract_slice(patch, o);
@@ -243,27 +256,58 @@ fn fill_table(tab: &mut Vec<(usize, usize, f32)>, n: usize, cell: usize, cells: 
 /// border): the first channel (`first`) sets `gx, gy, gm`; later channels replace a pixel's
 /// gradient where their squared magnitude is larger (a bit-mask select, so that the loop
 /// vectorises).
-fn row_gradient(first: bool, up: &[f32], mid: &[f32], down: &[f32], gx: &mut [f32], gy: &mut [f32], gm: &mut [f32]) {
+fn row_gradient(
+    first: bool,
+    up: &[f32],
+    mid: &[f32],
+    down: &[f32],
+    gx: &mut [f32],
+    gy: &mut [f32],
+    gm: &mut [f32],
+) {
     let w = mid.len();
     let keep = |dx: f32, dy: f32, gx: &mut f32, gy: &mut f32, gm: &mut f32| {
         let m = dx * dx + dy * dy;
-        let mask = if first { u32::MAX } else { 0u32.wrapping_sub(u32::from(m > *gm)) };
-        let pick = |new: f32, old: f32| f32::from_bits((new.to_bits() & mask) | (old.to_bits() & !mask));
+        let mask = if first {
+            u32::MAX
+        } else {
+            0u32.wrapping_sub(u32::from(m > *gm))
+        };
+        let pick =
+            |new: f32, old: f32| f32::from_bits((new.to_bits() & mask) | (old.to_bits() & !mask));
         (*gm, *gx, *gy) = (pick(m, *gm), pick(dx, *gx), pick(dy, *gy));
     };
     // The two border columns replicate; the interior runs without clamping.
-    keep(mid[1.min(w - 1)] - mid[0], down[0] - up[0], &mut gx[0], &mut gy[0], &mut gm[0]);
+    keep(
+        mid[1.min(w - 1)] - mid[0],
+        down[0] - up[0],
+        &mut gx[0],
+        &mut gy[0],
+        &mut gm[0],
+    );
     if w > 2 {
         let n = w - 2;
         let (right, left, below, above) = (&mid[2..], &mid[..n], &down[1..=n], &up[1..=n]);
         let (gx, gy, gm) = (&mut gx[1..=n], &mut gy[1..=n], &mut gm[1..=n]);
         for i in 0..n {
-            keep(right[i] - left[i], below[i] - above[i], &mut gx[i], &mut gy[i], &mut gm[i]);
+            keep(
+                right[i] - left[i],
+                below[i] - above[i],
+                &mut gx[i],
+                &mut gy[i],
+                &mut gm[i],
+            );
         }
     }
     if w > 1 {
         let x = w - 1;
-        keep(mid[x] - mid[x - 1], down[x] - up[x], &mut gx[x], &mut gy[x], &mut gm[x]);
+        keep(
+            mid[x] - mid[x - 1],
+            down[x] - up[x],
+            &mut gx[x],
+            &mut gy[x],
+            &mut gm[x],
+        );
     }
 }
 
@@ -278,7 +322,8 @@ fn atan2_positive(y: f32, x: f32) -> f32 {
     let mut a = z
         * (0.999_977_26
             + z2 * (-0.332_623_47
-                + z2 * (0.193_543_46 + z2 * (-0.116_432_87 + z2 * (0.052_653_32 - z2 * 0.011_721_2)))));
+                + z2 * (0.193_543_46
+                    + z2 * (-0.116_432_87 + z2 * (0.052_653_32 - z2 * 0.011_721_2)))));
     a = if ay > ax { PI / 2.0 - a } else { a };
     a = if x < 0.0 { PI - a } else { a };
     a = if y < 0.0 { 2.0 * PI - a } else { a };

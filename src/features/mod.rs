@@ -129,7 +129,9 @@ impl FeatureExtractor for HandCrafted {
         let (ncy, ncx) = (patch.dim().1 / cell, patch.dim().2 / cell);
         ensure_shape(out, (self.channels(), ncy, ncx));
         let n = ncy * ncx;
-        let Some(mut rest) = out.as_slice_mut() else { return };
+        let Some(mut rest) = out.as_slice_mut() else {
+            return;
+        };
         if self.cfg.fhog {
             let (head, tail) = rest.split_at_mut(fhog::FHOG_CHANNELS * n);
             self.fhog.extract_slice(patch, head);

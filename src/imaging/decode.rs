@@ -24,10 +24,15 @@ pub const MAX_PIXELS: u64 = 100_000_000;
 #[derive(Debug, thiserror::Error)]
 pub enum DecodeError {
     #[error("cannot read image {path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
     #[error("cannot decode image {path}: {reason}")]
     Format { path: String, reason: String },
-    #[error("image {path} is {width}×{height} pixels, above the limit ({max_side} per side, {max_pixels} in all)")]
+    #[error(
+        "image {path} is {width}×{height} pixels, above the limit ({max_side} per side, {max_pixels} in all)"
+    )]
     TooLarge {
         path: String,
         width: u32,
@@ -112,7 +117,9 @@ pub fn decode_with(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Pla
         }
         Ok(r)
     };
-    let (width, height) = reader()?.into_dimensions().map_err(|e| fmt(e.to_string()))?;
+    let (width, height) = reader()?
+        .into_dimensions()
+        .map_err(|e| fmt(e.to_string()))?;
     check_size(name, width, height, opts)?;
     let mut r = reader()?;
     let mut limits = Limits::default();
@@ -129,14 +136,22 @@ pub fn decode_with(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Pla
 const JPEG_MAGIC: [u8; 3] = [0xFF, 0xD8, 0xFF];
 
 /// The size check shared by both paths.
-fn check_size(name: &str, width: u32, height: u32, opts: &DecodeOptions) -> Result<(), DecodeError> {
+fn check_size(
+    name: &str,
+    width: u32,
+    height: u32,
+    opts: &DecodeOptions,
+) -> Result<(), DecodeError> {
     if width == 0 || height == 0 {
         return Err(DecodeError::Format {
             path: name.to_string(),
             reason: format!("empty image ({width}×{height})"),
         });
     }
-    if width > opts.max_side || height > opts.max_side || width as u64 * height as u64 > opts.max_pixels {
+    if width > opts.max_side
+        || height > opts.max_side
+        || width as u64 * height as u64 > opts.max_pixels
+    {
         return Err(DecodeError::TooLarge {
             path: name.to_string(),
             width,
@@ -152,7 +167,9 @@ fn check_size(name: &str, width: u32, height: u32, opts: &DecodeOptions) -> Resu
 /// interleaved 8-bit RGB, RGBA, grey or grey+alpha (other colour spaces are converted to RGB, as
 /// `image` does), split into planes.
 fn decode_jpeg(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Planar, DecodeError> {
-    use zune_jpeg::zune_core::{bytestream::ZCursor, colorspace::ColorSpace, options::DecoderOptions};
+    use zune_jpeg::zune_core::{
+        bytestream::ZCursor, colorspace::ColorSpace, options::DecoderOptions,
+    };
     let fmt = |reason: String| DecodeError::Format {
         path: name.to_string(),
         reason,
@@ -165,7 +182,9 @@ fn decode_jpeg(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Planar,
         .set_max_height(usize::MAX);
     let mut dec = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), options);
     dec.decode_headers().map_err(|e| fmt(e.to_string()))?;
-    let (w, h) = dec.dimensions().ok_or_else(|| fmt("no image dimensions".into()))?;
+    let (w, h) = dec
+        .dimensions()
+        .ok_or_else(|| fmt("no image dimensions".into()))?;
     check_size(
         name,
         u32::try_from(w).unwrap_or(u32::MAX),

@@ -26,11 +26,15 @@ const BLOCK: usize = 32;
 pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
     let (ch, fh, fw) = frame.dim();
     let (oc, oh, ow) = out.dim();
-    let finite = [warp.cx, warp.cy, warp.angle, warp.scale].iter().all(|v| v.is_finite());
+    let finite = [warp.cx, warp.cy, warp.angle, warp.scale]
+        .iter()
+        .all(|v| v.is_finite());
     if !out.is_standard_layout() {
         *out = Planar::zeros((oc, oh, ow));
     }
-    let Some(dst) = out.as_slice_mut() else { return };
+    let Some(dst) = out.as_slice_mut() else {
+        return;
+    };
     if dst.is_empty() {
         return;
     }
@@ -70,8 +74,14 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
                 base[t] = y0 * fw + x0;
             }
             let o = i * ow + j0;
-            for (p, out) in src.chunks_exact(fplane).zip(dst.chunks_exact_mut(oplane)).take(used) {
-                for (((d, &b), &(sx, sy)), &(ax, ay)) in out[o..o + n].iter_mut().zip(&base).zip(&step).zip(&frac) {
+            for (p, out) in src
+                .chunks_exact(fplane)
+                .zip(dst.chunks_exact_mut(oplane))
+                .take(used)
+            {
+                for (((d, &b), &(sx, sy)), &(ax, ay)) in
+                    out[o..o + n].iter_mut().zip(&base).zip(&step).zip(&frac)
+                {
                     let (a, bb) = (p[b], p[b + sx]);
                     let (cc, dd) = (p[b + sy], p[b + sy + sx]);
                     let top = a + ax * (bb - a);

@@ -83,11 +83,22 @@ impl Lane {
     fn run(&mut self, s: &Search) {
         let (gh, gw) = (self.sampler.gh, self.sampler.gw);
         let (angle, scale) = (s.angle + self.rotation, s.scale * self.factor);
-        self.sampler.spectra(s.frame, s.centre, angle, scale, Some(s.window), &mut self.spectra);
+        self.sampler.spectra(
+            s.frame,
+            s.centre,
+            angle,
+            scale,
+            Some(s.window),
+            &mut self.spectra,
+        );
         s.filter.respond(&self.spectra, &mut self.resp);
         self.sampler.response(&mut self.resp, &mut self.map);
         let peak = find_peak(&self.map, gh, gw).value as f64;
-        self.score = if self.penalised { peak * s.penalty } else { peak };
+        self.score = if self.penalised {
+            peak * s.penalty
+        } else {
+            peak
+        };
     }
 }
 
@@ -101,7 +112,11 @@ pub struct CfTracker {
 impl CfTracker {
     /// A tracker with the given parameters and feature extractor.
     pub fn new(params: &Params, extractor: Box<dyn FeatureExtractor>) -> Self {
-        Self { params: params.clone(), extractor: Some(extractor), state: None }
+        Self {
+            params: params.clone(),
+            extractor: Some(extractor),
+            state: None,
+        }
     }
 
     fn rotations(&self) -> Vec<f64> {
@@ -174,15 +189,30 @@ impl Tracker for CfTracker {
         let mut filter = CorrelationFilter::new(sampler.fft(), channels, &label, p.filter.lambda);
         let mut spectra = sampler.new_spectra();
         let centre = Point::new(target.cx, target.cy);
-        sampler.spectra(frame, centre, target.angle, 1.0, Some(&window), &mut spectra);
+        sampler.spectra(
+            frame,
+            centre,
+            target.angle,
+            1.0,
+            Some(&window),
+            &mut spectra,
+        );
         filter.train(&spectra, 1.0);
         let rotations = self.rotations();
         let scales = scale_factors(p.scale.count, p.scale.step);
         let mid = scales.len() / 2;
-        let mut samplers: Vec<Sampler> = (1..rotations.len() * scales.len()).map(|_| sampler.duplicate()).collect();
+        let mut samplers: Vec<Sampler> = (1..rotations.len() * scales.len())
+            .map(|_| sampler.duplicate())
+            .collect();
         samplers.insert(0, sampler);
-        let pairs = rotations.iter().flat_map(|&r| scales.iter().enumerate().map(move |(si, &f)| (r, si, f)));
-        let lanes = samplers.into_iter().zip(pairs).map(|(s, (r, si, f))| Lane::new(s, r, f, si != mid)).collect();
+        let pairs = rotations
+            .iter()
+            .flat_map(|&r| scales.iter().enumerate().map(move |(si, &f)| (r, si, f)));
+        let lanes = samplers
+            .into_iter()
+            .zip(pairs)
+            .map(|(s, (r, si, f))| Lane::new(s, r, f, si != mid))
+            .collect();
         let displacement = p.displacement.enabled.then(|| {
             let mut d = Displacement::new(DisplacementParams {
                 w_angle: p.displacement.w_angle,
@@ -207,13 +237,20 @@ impl Tracker for CfTracker {
             rotations,
             scales,
         });
-        Ok(Estimate { region: target, confidence: 1.0, lost: false })
+        Ok(Estimate {
+            region: target,
+            confidence: 1.0,
+            lost: false,
+        })
     }
 
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {
         check_frame(frame)?;
         let p = &self.params;
-        let st = self.state.as_mut().ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
+        let st = self
+            .state
+            .as_mut()
+            .ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
         let (nr, ns, mid) = (st.rotations.len(), st.scales.len(), st.scales.len() / 2);
         let Some((gh, gw)) = st.lanes.first().map(|l| (l.sampler.gh, l.sampler.gw)) else {
             return Err(TrackError::Unavailable("no search lane".into()));
@@ -245,7 +282,10 @@ impl Tracker for CfTracker {
         let confidence = psr(map, gh, gw, &peak, psr_exclude(gh, gw));
         let lost = confidence < p.lost.threshold;
         let (dy, dx) = peak.shift(gh, gw);
-        let (ox, oy) = st.lanes[k].sampler.to_frame(dy, dx, st.angle + rotation, st.scale * scales[si]);
+        let (ox, oy) =
+            st.lanes[k]
+                .sampler
+                .to_frame(dy, dx, st.angle + rotation, st.scale * scales[si]);
         let measured = Point::new(st.centre.x + ox, st.centre.y + oy);
         let centre = match (&mut st.displacement, lost) {
             (Some(d), false) => d.apply(measured),
@@ -278,11 +318,28 @@ impl Tracker for CfTracker {
                 }
                 st.filter.train(spectra, p.filter.learning_rate);
             } else {
-                st.lanes[0].sampler.spectra(frame, st.centre, st.angle, st.scale, Some(&st.window), &mut st.spectra);
+                st.lanes[0].sampler.spectra(
+                    frame,
+                    st.centre,
+                    st.angle,
+                    st.scale,
+                    Some(&st.window),
+                    &mut st.spectra,
+                );
                 st.filter.train(&st.spectra, p.filter.learning_rate);
             }
         }
-        let region = RotatedRect::new(st.centre.x, st.centre.y, st.size.0 * st.scale, st.size.1 * st.scale, st.angle);
-        Ok(Estimate { region, confidence, lost })
+        let region = RotatedRect::new(
+            st.centre.x,
+            st.centre.y,
+            st.size.0 * st.scale,
+            st.size.1 * st.scale,
+            st.angle,
+        );
+        Ok(Estimate {
+            region,
+            confidence,
+            lost,
+        })
     }
 }

@@ -110,7 +110,14 @@ impl ColourModel {
         let finite = [target.cx, target.cy, target.w, target.h, target.angle]
             .iter()
             .all(|v| v.is_finite());
-        if channels == 0 || h == 0 || w == 0 || !finite || !rate.is_finite() || target.w <= 0.0 || target.h <= 0.0 {
+        if channels == 0
+            || h == 0
+            || w == 0
+            || !finite
+            || !rate.is_finite()
+            || target.w <= 0.0
+            || target.h <= 0.0
+        {
             return;
         }
         let len = self.bins.pow(channels.min(MAX_CHANNELS) as u32);
@@ -173,7 +180,11 @@ impl ColourModel {
         self.likelihood.resize(len, 0.0);
         for ((l, &f), &b) in self.likelihood.iter_mut().zip(&self.fg).zip(&self.bg) {
             let den = f + b + self.lambda;
-            *l = if den > 0.0 { (f / den).clamp(0.0, 1.0) } else { 0.0 };
+            *l = if den > 0.0 {
+                (f / den).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
         }
     }
 
@@ -198,7 +209,11 @@ impl ColourModel {
         out.fill(0.0);
         let (channels, h, w) = patch.dim();
         let sized = |v: f64| v.is_finite() && v.round() >= 1.0;
-        if !self.is_trained() || channels != self.channels || h == 0 || w == 0 || gh.checked_mul(gw) != Some(out.len())
+        if !self.is_trained()
+            || channels != self.channels
+            || h == 0
+            || w == 0
+            || gh.checked_mul(gw) != Some(out.len())
         {
             return;
         }
@@ -212,7 +227,13 @@ impl ColourModel {
         let (nw, nh) = (box_w.round().min(cap), box_h.round().min(cap));
         let area = nw * nh;
         let cell = cell as f64;
-        let wrap = |k: usize, n: usize| if 2 * k >= n { k as f64 - n as f64 } else { k as f64 };
+        let wrap = |k: usize, n: usize| {
+            if 2 * k >= n {
+                k as f64 - n as f64
+            } else {
+                k as f64
+            }
+        };
         // Clipped half-open pixel range of `n` pixels centred at `c`.
         let range = |c: f64, n: f64, len: usize| {
             let lo = (c - (n - 1.0) / 2.0 + 0.5).floor();
@@ -254,13 +275,23 @@ impl ColourModel {
 
 /// Joint histogram bins (first three channels) of the pixels `cols` of row `i` of `patch`, into
 /// `out`; a value is binned as `⌊v·bins/256⌋` after clamping to [0, 255], non-finite values as 0.
-fn row_bins(patch: ArrayView3<f32>, i: usize, cols: std::ops::Range<usize>, bins: usize, out: &mut Vec<usize>) {
+fn row_bins(
+    patch: ArrayView3<f32>,
+    i: usize,
+    cols: std::ops::Range<usize>,
+    bins: usize,
+    out: &mut Vec<usize>,
+) {
     out.clear();
     out.resize(cols.len(), 0);
     let mut scale = 1;
     for chan in patch.axis_iter(Axis(0)).take(MAX_CHANNELS) {
         for (o, &v) in out.iter_mut().zip(chan.slice(s![i, cols.clone()])) {
-            let v = if v.is_finite() { v.clamp(0.0, 255.0) } else { 0.0 };
+            let v = if v.is_finite() {
+                v.clamp(0.0, 255.0)
+            } else {
+                0.0
+            };
             let b = ((v * bins as f32 / 256.0) as usize).min(bins - 1);
             *o += b * scale;
         }
@@ -287,9 +318,18 @@ mod tests {
     const GREEN: [f32; 3] = [30.0, 200.0, 40.0];
 
     /// A `channels × h × w` patch of `background` with the pixels where `inside(i, j)` set to `fg`.
-    fn patch(h: usize, w: usize, background: &[f32], fg: &[f32], inside: impl Fn(usize, usize) -> bool) -> Array3<f32> {
+    fn patch(
+        h: usize,
+        w: usize,
+        background: &[f32],
+        fg: &[f32],
+        inside: impl Fn(usize, usize) -> bool,
+    ) -> Array3<f32> {
         let c = background.len();
-        Array3::from_shape_fn((c, h, w), |(k, i, j)| if inside(i, j) { fg[k] } else { background[k] })
+        Array3::from_shape_fn(
+            (c, h, w),
+            |(k, i, j)| if inside(i, j) { fg[k] } else { background[k] },
+        )
     }
 
     /// Per-pixel likelihood of an odd-sized patch, through `respond` with a 1-pixel box at 1-pixel shifts.
@@ -299,7 +339,9 @@ mod tests {
         let mut out = vec![0.0; h * w];
         model.respond(p.view(), 1.0, 1.0, 1, h, w, &mut out);
         let (ci, cj) = (h / 2, w / 2);
-        Array3::from_shape_fn((1, h, w), |(_, i, j)| out[((i + h - ci) % h) * w + (j + w - cj) % w])
+        Array3::from_shape_fn((1, h, w), |(_, i, j)| {
+            out[((i + h - ci) % h) * w + (j + w - cj) % w]
+        })
     }
 
     fn in_unit(out: &[f32]) -> bool {
@@ -315,7 +357,11 @@ mod tests {
         let first = patch(n, n, background, fg, centred);
         let mut model = ColourModel::new(&ColourParams::default());
         assert!(!model.is_trained());
-        model.learn(first.view(), RotatedRect::new(31.5, 31.5, 12.0, 12.0, 0.0), 1.0);
+        model.learn(
+            first.view(),
+            RotatedRect::new(31.5, 31.5, 12.0, 12.0, 0.0),
+            1.0,
+        );
         assert!(model.is_trained());
         let moved = patch(n, n, background, fg, |i, j| {
             centred(i + 3 * cell, j.wrapping_sub(2 * cell))
@@ -326,7 +372,10 @@ mod tests {
         let peak = find_peak(&out, g, g);
         assert_eq!((peak.row, peak.col), (g - 3, 2));
         let (dy, dx) = peak.shift(g, g);
-        assert!((dy + 3.0).abs() < 1e-3 && (dx - 2.0).abs() < 1e-3, "{dy} {dx}");
+        assert!(
+            (dy + 3.0).abs() < 1e-3 && (dx - 2.0).abs() < 1e-3,
+            "{dy} {dx}"
+        );
         assert!(peak.value > 0.99, "{}", peak.value);
         // The centre now covers background only.
         assert!(out[0] < 0.01, "{}", out[0]);
@@ -386,7 +435,11 @@ mod tests {
             let map = likelihood_map(&mut model, &red_on_blue);
             // ρ_fg(red) = 1−rate, ρ_bg(red) = rate.
             let red = (1.0 - rate) / (1.0 + lambda);
-            assert!((map[[0, 16, 16]] - red).abs() < 1e-5, "{rate}: {}", map[[0, 16, 16]]);
+            assert!(
+                (map[[0, 16, 16]] - red).abs() < 1e-5,
+                "{rate}: {}",
+                map[[0, 16, 16]]
+            );
             assert!(
                 (map[[0, 0, 0]] - rate / (1.0 + lambda)).abs() < 1e-5,
                 "{rate}: {}",
@@ -410,7 +463,10 @@ mod tests {
         let grey = patch(n, n, &[30.0], &[220.0], square);
         let mut out = vec![1.0; n * n];
         model.respond(grey.view(), 9.0, 9.0, 1, n, n, &mut out);
-        assert!(out.iter().all(|&v| v == 0.0), "a grey patch against a colour model");
+        assert!(
+            out.iter().all(|&v| v == 0.0),
+            "a grey patch against a colour model"
+        );
         model.learn(grey.view(), target, 0.04);
         assert!(likelihood_map(&mut model, &grey)[[0, 16, 16]] > 0.99);
     }
@@ -472,12 +528,21 @@ mod tests {
         model.learn(good.view(), target, f32::NAN);
         assert!(!model.is_trained());
         // A target larger than the patch: foreground only.
-        model.learn(good.view(), RotatedRect::new(16.0, 16.0, 500.0, 400.0, 0.2), 1.0);
+        model.learn(
+            good.view(),
+            RotatedRect::new(16.0, 16.0, 500.0, 400.0, 0.2),
+            1.0,
+        );
         assert!(model.is_trained());
         model.respond(good.view(), 9.0, 9.0, 4, 8, 8, &mut out);
         assert!(in_unit(&out));
         // Boxes: zero, huge, non-finite; wrong output length.
-        for (bw, bh) in [(0.0, 9.0), (1e30, 1e30), (f64::NAN, 9.0), (9.0, f64::INFINITY)] {
+        for (bw, bh) in [
+            (0.0, 9.0),
+            (1e30, 1e30),
+            (f64::NAN, 9.0),
+            (9.0, f64::INFINITY),
+        ] {
             out.fill(f32::NAN);
             model.respond(good.view(), bw, bh, 4, 8, 8, &mut out);
             assert!(in_unit(&out), "{bw} {bh}");
@@ -487,7 +552,9 @@ mod tests {
         assert!(out.iter().all(|&v| v == 0.0));
         // NaN and out-of-range pixels.
         let nan = Array3::from_elem((3, 33, 33), f32::NAN);
-        let wild = Array3::from_shape_fn((3, 33, 33), |(k, i, _)| [f32::INFINITY, -1e9, 1e9][(k + i) % 3]);
+        let wild = Array3::from_shape_fn((3, 33, 33), |(k, i, _)| {
+            [f32::INFINITY, -1e9, 1e9][(k + i) % 3]
+        });
         for p in [&nan, &wild] {
             model.learn(p.view(), target, 0.5);
             model.respond(p.view(), 9.0, 9.0, 4, 8, 8, &mut out);

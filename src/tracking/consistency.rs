@@ -17,7 +17,10 @@ pub struct DisplacementParams {
 
 impl Default for DisplacementParams {
     fn default() -> Self {
-        Self { w_angle: 0.105, w_dist: 0.202 }
+        Self {
+            w_angle: 0.105,
+            w_dist: 0.202,
+        }
     }
 }
 
@@ -35,7 +38,11 @@ pub struct Displacement {
 
 impl Displacement {
     pub fn new(p: DisplacementParams) -> Self {
-        Self { params: p, centre: None, motion: None }
+        Self {
+            params: p,
+            centre: None,
+            motion: None,
+        }
     }
 
     /// Forgets the motion history and restarts from `centre`.
@@ -63,11 +70,19 @@ impl Displacement {
         let out = match self.motion {
             None => {
                 let dir = if d1 > MIN_MOTION { dy.atan2(dx) } else { 0.0 };
-                self.motion = if d1 > MIN_MOTION { Some((dir, d1)) } else { None };
+                self.motion = if d1 > MIN_MOTION {
+                    Some((dir, d1))
+                } else {
+                    None
+                };
                 measured
             }
             Some((theta0, d0)) => {
-                let theta1 = if d1 > MIN_MOTION { dy.atan2(dx) } else { theta0 };
+                let theta1 = if d1 > MIN_MOTION {
+                    dy.atan2(dx)
+                } else {
+                    theta0
+                };
                 let wa = self.params.w_angle;
                 let theta = wrap_angle(theta1 + wa * wrap_angle(theta0 - theta1));
                 let d = self.params.w_dist * d0 + (1.0 - self.params.w_dist) * d1;
@@ -92,7 +107,11 @@ pub fn gaussian_weights(n: usize, centre: f64, sigma: f64) -> Vec<f64> {
 pub fn gaussian_weights_into(n: usize, centre: f64, sigma: f64, out: &mut Vec<f64>) {
     out.clear();
     if !(sigma > 0.0 && sigma.is_finite()) {
-        let k = if centre.is_finite() { centre.round().clamp(0.0, n.saturating_sub(1) as f64) as usize } else { 0 };
+        let k = if centre.is_finite() {
+            centre.round().clamp(0.0, n.saturating_sub(1) as f64) as usize
+        } else {
+            0
+        };
         out.extend((0..n).map(|i| if i == k { 1.0 } else { 0.0 }));
         return;
     }
@@ -113,14 +132,24 @@ pub fn fuse_maps(maps: &[ArrayView2<f32>], weights: &[f64], out: &mut Array2<f32
     }
     // A map without a contiguous row-major layout reads as empty, so it is skipped like a map of
     // another shape.
-    fuse_slices(maps.iter().map(|m| m.as_slice().unwrap_or(&[])), weights, out);
+    fuse_slices(
+        maps.iter().map(|m| m.as_slice().unwrap_or(&[])),
+        weights,
+        out,
+    );
 }
 
 /// [`fuse_maps`] over row-major maps of `out`'s shape, without building views (no allocation).
 /// Maps of another length, and non-finite or negative weights, are skipped.
-pub fn fuse_slices<'a>(maps: impl IntoIterator<Item = &'a [f32]>, weights: &[f64], out: &mut Array2<f32>) {
+pub fn fuse_slices<'a>(
+    maps: impl IntoIterator<Item = &'a [f32]>,
+    weights: &[f64],
+    out: &mut Array2<f32>,
+) {
     out.fill(0.0);
-    let Some(dst) = out.as_slice_mut() else { return };
+    let Some(dst) = out.as_slice_mut() else {
+        return;
+    };
     let mut total = 0.0;
     for (m, &w) in maps.into_iter().zip(weights) {
         if m.len() != dst.len() || !(w.is_finite() && w > 0.0) {
@@ -141,7 +170,10 @@ pub fn fuse_slices<'a>(maps: impl IntoIterator<Item = &'a [f32]>, weights: &[f64
 /// R: the indices of the `k` bank angles nearest `current` (wrap-aware), ordered by their signed
 /// angular offset from `current` (so neighbours in the result are neighbours in angle).
 pub fn nearest_angles(bank: &[f64], current: f64, k: usize) -> Vec<usize> {
-    let (mut scratch, mut out) = (Vec::with_capacity(bank.len()), Vec::with_capacity(k.min(bank.len())));
+    let (mut scratch, mut out) = (
+        Vec::with_capacity(bank.len()),
+        Vec::with_capacity(k.min(bank.len())),
+    );
     nearest_angles_into(bank, current, k, &mut scratch, &mut out);
     out
 }
@@ -155,7 +187,11 @@ pub fn nearest_angles_into(
     out: &mut Vec<usize>,
 ) {
     scratch.clear();
-    scratch.extend(bank.iter().enumerate().map(|(i, &a)| (i, wrap_angle(a - current))));
+    scratch.extend(
+        bank.iter()
+            .enumerate()
+            .map(|(i, &a)| (i, wrap_angle(a - current))),
+    );
     // Unstable sorts do not allocate; both orders are total (index, then distinct bank offsets).
     scratch.sort_unstable_by(|a, b| a.1.abs().total_cmp(&b.1.abs()).then(a.0.cmp(&b.0)));
     scratch.truncate(k);
@@ -175,7 +211,9 @@ pub fn pick_candidate(candidates: &[(Point, f64)], previous: Point) -> usize {
         if !(score.is_finite() && p.x.is_finite() && p.y.is_finite()) {
             continue;
         }
-        let d = (p.x - previous.x).hypot(p.y - previous.y).max(MIN_DISPLACEMENT);
+        let d = (p.x - previous.x)
+            .hypot(p.y - previous.y)
+            .max(MIN_DISPLACEMENT);
         let v = score / d;
         if v > best.1 {
             best = (i, v);
@@ -215,7 +253,10 @@ mod tests {
 
     #[test]
     fn constant_motion_is_kept_and_changes_are_damped() {
-        let p = DisplacementParams { w_angle: 0.5, w_dist: 0.5 };
+        let p = DisplacementParams {
+            w_angle: 0.5,
+            w_dist: 0.5,
+        };
         let mut d = Displacement::new(p);
         d.reset(Point::new(0.0, 0.0));
         d.apply(Point::new(2.0, 0.0));
@@ -229,7 +270,10 @@ mod tests {
 
     #[test]
     fn direction_blend_is_wrap_safe_at_pi() {
-        let p = DisplacementParams { w_angle: 0.5, w_dist: 0.0 };
+        let p = DisplacementParams {
+            w_angle: 0.5,
+            w_dist: 0.0,
+        };
         let mut d = Displacement::new(p);
         d.reset(Point::new(0.0, 0.0));
         // Motion at +170°.
@@ -240,12 +284,19 @@ mod tests {
         let a1 = (-170f64).to_radians();
         let out = d.apply(Point::new(c1.x + a1.cos(), c1.y + a1.sin()));
         let dir = (out.y - c1.y).atan2(out.x - c1.x);
-        assert!(wrap_angle(dir - PI).abs() < 1e-9, "direction {}", dir.to_degrees());
+        assert!(
+            wrap_angle(dir - PI).abs() < 1e-9,
+            "direction {}",
+            dir.to_degrees()
+        );
     }
 
     #[test]
     fn zero_motion_keeps_previous_direction_and_decays() {
-        let p = DisplacementParams { w_angle: 0.1, w_dist: 0.2 };
+        let p = DisplacementParams {
+            w_angle: 0.1,
+            w_dist: 0.2,
+        };
         let mut d = Displacement::new(p);
         d.reset(Point::new(0.0, 0.0));
         d.apply(Point::new(5.0, 0.0));
@@ -298,7 +349,9 @@ mod tests {
 
     #[test]
     fn nearest_angles_wrap_around_pi() {
-        let bank: Vec<f64> = (0..18).map(|k| (-180.0 + 20.0 * k as f64).to_radians()).collect();
+        let bank: Vec<f64> = (0..18)
+            .map(|k| (-180.0 + 20.0 * k as f64).to_radians())
+            .collect();
         // Current 175°: nearest are 180° (index 0, i.e. -180°), 160°, -160°.
         let got = nearest_angles(&bank, 175f64.to_radians(), 3);
         assert_eq!(got, vec![17, 0, 1]);
@@ -310,7 +363,11 @@ mod tests {
     #[test]
     fn pick_candidate_prefers_score_per_displacement() {
         let prev = Point::new(0.0, 0.0);
-        let c = [(Point::new(10.0, 0.0), 1.0), (Point::new(2.0, 0.0), 0.5), (Point::new(0.0, 0.0), f64::NAN)];
+        let c = [
+            (Point::new(10.0, 0.0), 1.0),
+            (Point::new(2.0, 0.0), 0.5),
+            (Point::new(0.0, 0.0), f64::NAN),
+        ];
         assert_eq!(pick_candidate(&c, prev), 1);
         // Zero displacement is guarded (floored at one pixel), not infinite.
         let c = [(Point::new(0.0, 0.0), 0.1), (Point::new(0.5, 0.0), 0.2)];

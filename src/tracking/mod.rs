@@ -48,7 +48,10 @@ pub trait Tracker: Send {
 }
 
 /// Builds the tracker that `params` describe with the given feature extractor.
-pub fn build_with(params: &Params, extractor: Box<dyn FeatureExtractor>) -> Result<Box<dyn Tracker>, TrackError> {
+pub fn build_with(
+    params: &Params,
+    extractor: Box<dyn FeatureExtractor>,
+) -> Result<Box<dyn Tracker>, TrackError> {
     match params.base {
         params::Base::Cfnet => Ok(Box::new(cf::CfTracker::new(params, extractor))),
         params::Base::Siamfc => Ok(Box::new(siamese::SiamTracker::new(params, extractor))),
@@ -75,6 +78,7 @@ pub fn build(params: &Params) -> Result<Box<dyn Tracker>, TrackError> {
     if params.base == params::Base::Nano {
         return build_nano(params);
     }
-    let extractor = crate::features::HandCrafted::new(&params.features).map_err(|e| TrackError::Unavailable(e.to_string()))?;
+    let extractor = crate::features::HandCrafted::new(&params.features)
+        .map_err(|e| TrackError::Unavailable(e.to_string()))?;
     build_with(params, Box::new(extractor))
 }

@@ -176,7 +176,10 @@ pub fn preset(name: &str) -> Option<NanoParams> {
             scales: s,
             ..plain
         },
-        "nano-r" => NanoParams { rotation: r, ..plain },
+        "nano-r" => NanoParams {
+            rotation: r,
+            ..plain
+        },
         "nano-dr" => NanoParams {
             displacement: d,
             rotation: r,

@@ -12,7 +12,11 @@ pub enum ParamError {
     #[error("unknown parameter '{key}'; valid parameters: {}", valid.join(", "))]
     UnknownKey { key: String, valid: Vec<String> },
     #[error("bad value '{value}' for parameter '{key}': {reason}")]
-    BadValue { key: String, value: String, reason: String },
+    BadValue {
+        key: String,
+        value: String,
+        reason: String,
+    },
 }
 
 /// Which base tracker runs.
@@ -271,7 +275,8 @@ pub const PRESETS: &[&str] = &[
 ];
 
 /// Names of the learned presets (`base = nano`): they need the `backbone` feature and the networks.
-pub const LEARNED_PRESETS: &[&str] = &["nano", "nano-d", "nano-ds", "nano-r", "nano-dr", "nano-dsr"];
+pub const LEARNED_PRESETS: &[&str] =
+    &["nano", "nano-d", "nano-ds", "nano-r", "nano-dr", "nano-dsr"];
 
 /// A paper variant: base plus which of D, S, R are on.
 fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
@@ -329,7 +334,11 @@ impl Params {
             "cfnet-ds" => Ok(variant(Base::Cfnet, true, true, false)),
             "cfnet-dsr" => Ok(variant(Base::Cfnet, true, true, true)),
             learned if learned.starts_with("nano") => match super::nano::preset(learned) {
-                Some(nano) => Ok(Self { base: Base::Nano, nano, ..Self::default() }),
+                Some(nano) => Ok(Self {
+                    base: Base::Nano,
+                    nano,
+                    ..Self::default()
+                }),
                 None => Err(unknown_preset(name)),
             },
             _ => Err(unknown_preset(name)),
@@ -377,7 +386,11 @@ impl Params {
 fn unknown_preset(name: &str) -> ParamError {
     ParamError::UnknownPreset {
         name: name.to_string(),
-        valid: PRESETS.iter().chain(LEARNED_PRESETS).map(|s| s.to_string()).collect(),
+        valid: PRESETS
+            .iter()
+            .chain(LEARNED_PRESETS)
+            .map(|s| s.to_string())
+            .collect(),
     }
 }
 
@@ -416,7 +429,10 @@ mod tests {
     fn ill_typed_value_is_refused_and_leaves_params_unchanged() {
         let mut p = Params::default();
         let before = p.clone();
-        assert!(matches!(p.set("base", "sideways"), Err(ParamError::BadValue { .. })));
+        assert!(matches!(
+            p.set("base", "sideways"),
+            Err(ParamError::BadValue { .. })
+        ));
         assert_eq!(p, before);
         p.set("base", "siamfc").unwrap();
         assert_eq!(p.base, Base::Siamfc);
@@ -441,6 +457,9 @@ mod tests {
 
     #[test]
     fn unknown_preset_is_an_error() {
-        assert!(matches!(Params::preset("nope"), Err(ParamError::UnknownPreset { .. })));
+        assert!(matches!(
+            Params::preset("nope"),
+            Err(ParamError::UnknownPreset { .. })
+        ));
     }
 }

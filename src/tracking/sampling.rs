@@ -119,7 +119,13 @@ impl Sampler {
 
     /// Samples the window centred at `centre`, rotated by `angle` and scaled by `scale` and
     /// extracts its features (`channels × gh × gw`).
-    pub fn features(&mut self, frame: &Planar, centre: Point, angle: f64, scale: f64) -> &Array3<f32> {
+    pub fn features(
+        &mut self,
+        frame: &Planar,
+        centre: Point,
+        angle: f64,
+        scale: f64,
+    ) -> &Array3<f32> {
         let fc = frame.dim().0;
         if self.patch.dim().0 != fc {
             self.patch = Planar::zeros((fc, self.gh * self.cell, self.gw * self.cell));
@@ -205,7 +211,9 @@ pub fn clamp_to_frame(p: Point, frame: &Planar) -> Point {
 pub fn check_frame(frame: &Planar) -> Result<(), super::TrackError> {
     let (c, h, w) = frame.dim();
     if c == 0 || h == 0 || w == 0 {
-        return Err(super::TrackError::BadFrame(format!("empty frame {c}×{h}×{w}")));
+        return Err(super::TrackError::BadFrame(format!(
+            "empty frame {c}×{h}×{w}"
+        )));
     }
     Ok(())
 }
@@ -213,5 +221,7 @@ pub fn check_frame(frame: &Planar) -> Result<(), super::TrackError> {
 /// Scale factors `step^k` for `k = −(n−1)/2 … (n−1)/2` (`n` made odd, at least 1).
 pub fn scale_factors(count: usize, step: f64) -> Vec<f64> {
     let half = (count.max(1) - 1) / 2;
-    (0..=2 * half).map(|k| step.powi(k as i32 - half as i32)).collect()
+    (0..=2 * half)
+        .map(|k| step.powi(k as i32 - half as i32))
+        .collect()
 }

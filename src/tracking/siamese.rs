@@ -16,8 +16,8 @@ use rayon::prelude::*;
 
 use super::colour_model::ColourModel;
 use super::consistency::{
-    Displacement, DisplacementParams, blend_angle, fuse_slices, gaussian_weights_into, nearest_angles_into,
-    pick_candidate,
+    Displacement, DisplacementParams, blend_angle, fuse_slices, gaussian_weights_into,
+    nearest_angles_into, pick_candidate,
 };
 use super::params::Params;
 use super::sampling::{Sampler, check_frame, clamp_to_frame, scale_factors};
@@ -35,8 +35,8 @@ struct State {
     bank: Vec<f64>,
     /// Per bank angle, per channel: spectrum of the zero-mean, unit-norm, masked exemplar.
     exemplars: Vec<Vec<Vec<C32>>>,
-    /// Spectrum of the exemplar mask (for the local energy of the search features).
-    mask: Vec<C32>,
+    /// Per bank angle: spectrum of its exemplar mask (for the local energy of the search features).
+    masks: Vec<Vec<C32>>,
     /// Cosine window centred at shift 0, row-major.
     window: Vec<f32>,
     /// Per nearest angle: its scale-fused (or winning-scale) map.
@@ -72,7 +72,9 @@ struct Lane {
     feat: Array3<f32>,
     /// Per channel: search spectra.
     search: Vec<Vec<C32>>,
-    /// Local energy of the search features under the exemplar mask.
+    /// Spectrum of the squared search features, summed over channels.
+    power: Vec<C32>,
+    /// Local energy of the search features under one exemplar's mask.
     energy: Vec<f32>,
     real: Vec<f32>,
     resp: Vec<C32>,
@@ -89,7 +91,7 @@ struct Search<'a> {
     scale: f64,
     exemplars: &'a [Vec<Vec<C32>>],
     nearest: &'a [usize],
-    mask: &'a [C32],
+    masks: &'a [Vec<C32>],
     window: &'a [f32],
     window_influence: f32,
 }
@@ -101,6 +103,7 @@ impl Lane {
         Self {
             feat: Array3::zeros((sampler.channels(), gh, gw)),
             search: sampler.new_spectra(),
+            power: vec![C32::default(); sampler.fft_len()],
             energy: vec![0.0; n],
             real: vec![0.0; n],
             resp: vec![C32::default(); sampler.fft_len()],
@@ -114,7 +117,9 @@ impl Lane {
     /// Samples this scale's window, then correlates it with the exemplar of every nearest angle.
     fn run(&mut self, s: &Search) {
         let (gh, gw) = (self.sampler.gh, self.sampler.gw);
-        let sampled = self.sampler.features(s.frame, s.centre, s.angle, s.scale * self.factor);
+        let sampled = self
+            .sampler
+            .features(s.frame, s.centre, s.angle, s.scale * self.factor);
         if self.feat.dim() == sampled.dim() {
             self.feat.assign(sampled);
         } else {
@@ -130,14 +135,18 @@ impl Lane {
                 *e += v * v;
             }
         }
-        let fft = self.sampler.fft();
-        fft.forward(&self.real, &mut self.resp);
-        for (r, m) in self.resp.iter_mut().zip(s.mask) {
-            *r = m.conj() * *r;
-        }
-        fft.inverse(&mut self.resp, &mut self.energy);
+        self.sampler.fft().forward(&self.real, &mut self.power);
         let wi = s.window_influence;
-        for ((&b, map), peak) in s.nearest.iter().zip(self.maps.iter_mut()).zip(self.peaks.iter_mut()) {
+        for ((&b, map), peak) in s
+            .nearest
+            .iter()
+            .zip(self.maps.iter_mut())
+            .zip(self.peaks.iter_mut())
+        {
+            for ((r, m), x) in self.resp.iter_mut().zip(&s.masks[b]).zip(&self.power) {
+                *r = m.conj() * *x;
+            }
+            self.sampler.fft().inverse(&mut self.resp, &mut self.energy);
             self.resp.iter_mut().for_each(|v| *v = C32::default());
             for (z, x) in s.exemplars[b].iter().zip(&self.search) {
                 add_cross(z, x, &mut self.resp);
@@ -161,7 +170,11 @@ pub struct SiamTracker {
 impl SiamTracker {
     /// A tracker with the given parameters and feature extractor.
     pub fn new(params: &Params, extractor: Box<dyn FeatureExtractor>) -> Self {
-        Self { params: params.clone(), extractor: Some(extractor), state: None }
+        Self {
+            params: params.clone(),
+            extractor: Some(extractor),
+            state: None,
+        }
     }
 
     fn bank(&self) -> Vec<f64> {
@@ -179,12 +192,34 @@ impl SiamTracker {
     }
 }
 
+/// The cells of a `gh × gw` grid covered by a `mw × mh`-cell box at its centre, turned by `beta`
+/// as the exemplar sampled at `−beta` shows the target (each side at least one cell).
+fn exemplar_mask(gh: usize, gw: usize, mw: f64, mh: f64, beta: f64) -> Vec<f32> {
+    let (cy, cx) = ((gh as f64 - 1.0) / 2.0, (gw as f64 - 1.0) / 2.0);
+    let (s, c) = beta.sin_cos();
+    let (hw, hh) = (mw.max(1.0) / 2.0, mh.max(1.0) / 2.0);
+    let mut mask = vec![0.0f32; gh * gw];
+    for i in 0..gh {
+        for j in 0..gw {
+            let (dx, dy) = (j as f64 - cx, i as f64 - cy);
+            // Grid offset g shows the target at R(−β)·g.
+            let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+            if u.abs() <= hw + 1e-9 && v.abs() <= hh + 1e-9 {
+                mask[i * gw + j] = 1.0;
+            }
+        }
+    }
+    mask
+}
+
 /// Subtracts each channel's mean (over the whole grid, or under `mask` when given).
 fn centre_channels(feat: &mut ndarray::Array3<f32>, mask: Option<&[f32]>) {
     for mut chan in feat.axis_iter_mut(Axis(0)) {
         let mean = match mask {
             Some(m) => {
-                let (s, n) = chan.iter().zip(m).fold((0f64, 0f64), |(s, n), (v, w)| (s + (v * w) as f64, n + *w as f64));
+                let (s, n) = chan.iter().zip(m).fold((0f64, 0f64), |(s, n), (v, w)| {
+                    (s + (v * w) as f64, n + *w as f64)
+                });
                 if n > 0.0 { (s / n) as f32 } else { 0.0 }
             }
             None => chan.mean().unwrap_or(0.0),
@@ -233,42 +268,54 @@ impl Tracker for SiamTracker {
         let mut sampler = Sampler::new(extractor, target.w, target.h, &p.window);
         let (gh, gw) = (sampler.gh, sampler.gw);
         let n = gh * gw;
-        // Exemplar mask: target plus context, centred in the grid.
+        // Exemplar masks: target plus context, centred in the grid and turned with each exemplar.
         let ctx = p.siamese.context.max(0.0) * (target.w + target.h) / 2.0;
-        let (mw, mh) = ((target.w + ctx) / sampler.cell_pixels(), (target.h + ctx) / sampler.cell_pixels());
-        let (cy, cx) = ((gh as f64 - 1.0) / 2.0, (gw as f64 - 1.0) / 2.0);
-        let mut mask_real = vec![0.0f32; n];
-        for i in 0..gh {
-            for j in 0..gw {
-                if (i as f64 - cy).abs() <= mh.max(1.0) / 2.0 && (j as f64 - cx).abs() <= mw.max(1.0) / 2.0 {
-                    mask_real[i * gw + j] = 1.0;
-                }
-            }
-        }
+        let (mw, mh) = (
+            (target.w + ctx) / sampler.cell_pixels(),
+            (target.h + ctx) / sampler.cell_pixels(),
+        );
         let centre = Point::new(target.cx, target.cy);
         let mut real = vec![0.0f32; n];
         let mut exemplars = Vec::with_capacity(bank.len());
+        let mut masks = Vec::with_capacity(bank.len());
         for &beta in &bank {
+            let mask_real = exemplar_mask(gh, gw, mw, mh, beta);
             // Sampling at −β shows the target turned by +β in the window's axes.
-            let mut feat = sampler.features(frame, centre, target.angle - beta, 1.0).clone();
+            let mut feat = sampler
+                .features(frame, centre, target.angle - beta, 1.0)
+                .clone();
             centre_channels(&mut feat, Some(&mask_real));
             let norm: f64 = feat
                 .axis_iter(Axis(0))
-                .map(|c| c.iter().zip(&mask_real).map(|(v, m)| ((v * m) as f64).powi(2)).sum::<f64>())
+                .map(|c| {
+                    c.iter()
+                        .zip(&mask_real)
+                        .map(|(v, m)| ((v * m) as f64).powi(2))
+                        .sum::<f64>()
+                })
                 .sum::<f64>()
                 .sqrt();
-            let inv = if norm > 1e-12 { (1.0 / norm) as f32 } else { 0.0 };
+            let inv = if norm > 1e-12 {
+                (1.0 / norm) as f32
+            } else {
+                0.0
+            };
             let mut spectra = sampler.new_spectra();
             for (c, spec) in spectra.iter_mut().enumerate() {
-                for ((r, v), m) in real.iter_mut().zip(feat.index_axis(Axis(0), c).iter()).zip(&mask_real) {
+                for ((r, v), m) in real
+                    .iter_mut()
+                    .zip(feat.index_axis(Axis(0), c).iter())
+                    .zip(&mask_real)
+                {
                     *r = v * m * inv;
                 }
                 sampler.fft().forward(&real, spec);
             }
             exemplars.push(spectra);
+            let mut mask = vec![C32::default(); sampler.fft_len()];
+            sampler.fft().forward(&mask_real, &mut mask);
+            masks.push(mask);
         }
-        let mut mask = vec![C32::default(); sampler.fft_len()];
-        sampler.fft().forward(&mask_real, &mut mask);
         // Cosine window rolled so that its maximum sits at shift 0.
         let hann = hann2(gh, gw);
         let mut window = vec![0.0f32; n];
@@ -283,7 +330,11 @@ impl Tracker for SiamTracker {
         let mid = ns / 2;
         let mut samplers: Vec<Sampler> = (1..ns).map(|_| sampler.duplicate()).collect();
         samplers.insert(mid, sampler);
-        let mut lanes: Vec<Lane> = samplers.into_iter().zip(&scales).map(|(s, &f)| Lane::new(s, f, k)).collect();
+        let mut lanes: Vec<Lane> = samplers
+            .into_iter()
+            .zip(&scales)
+            .map(|(s, &f)| Lane::new(s, f, k))
+            .collect();
         let mut colour_map = vec![0.0f32; n];
         let colour = match (p.colour.enabled, lanes.get_mut(mid)) {
             (true, Some(lane)) => {
@@ -317,7 +368,7 @@ impl Tracker for SiamTracker {
             colour_map,
             bank,
             exemplars,
-            mask,
+            masks,
             window,
             centre,
             base_angle: target.angle,
@@ -334,18 +385,31 @@ impl Tracker for SiamTracker {
             peaks: Vec::with_capacity(k),
             scales,
         });
-        Ok(Estimate { region: target, confidence: 1.0, lost: false })
+        Ok(Estimate {
+            region: target,
+            confidence: 1.0,
+            lost: false,
+        })
     }
 
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {
         check_frame(frame)?;
         let p = &self.params;
-        let st = self.state.as_mut().ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
+        let st = self
+            .state
+            .as_mut()
+            .ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
         let scales = &st.scales;
         let (ns, mid) = (scales.len(), scales.len() / 2);
         let n = st.angle_maps.first().map_or(0, |m| m.len());
         let k = p.rotation.nearest.clamp(1, st.bank.len());
-        nearest_angles_into(&st.bank, st.angle, k, &mut st.nearest_scratch, &mut st.nearest);
+        nearest_angles_into(
+            &st.bank,
+            st.angle,
+            k,
+            &mut st.nearest_scratch,
+            &mut st.nearest,
+        );
         let nearest = &st.nearest;
         let search = Search {
             frame,
@@ -354,7 +418,7 @@ impl Tracker for SiamTracker {
             scale: st.scale,
             exemplars: &st.exemplars,
             nearest,
-            mask: &st.mask,
+            masks: &st.masks,
             window: &st.window,
             window_influence: p.siamese.window_influence.clamp(0.0, 1.0) as f32,
         };
@@ -375,17 +439,33 @@ impl Tracker for SiamTracker {
                 if let Some(model) = colour {
                     let s = &centre_lane.sampler;
                     let k = s.cell() as f64 / s.cell_pixels();
-                    model.respond(s.patch().view(), size.0 * k, size.1 * k, s.cell(), gh, gw, colour_map);
+                    model.respond(
+                        s.patch().view(),
+                        size.0 * k,
+                        size.1 * k,
+                        s.cell(),
+                        gh,
+                        gw,
+                        colour_map,
+                    );
                 }
             },
-            || below.par_iter_mut().chain(above.par_iter_mut()).for_each(|lane| lane.run(&search)),
+            || {
+                below
+                    .par_iter_mut()
+                    .chain(above.par_iter_mut())
+                    .for_each(|lane| lane.run(&search))
+            },
         );
         // Per nearest angle: the winning scale and its penalised score (scale and angle penalties).
         let per_angle = &mut st.per_angle;
         per_angle.clear();
         let step = p.rotation.step_deg.to_radians().max(1e-9);
         for (ni, &b) in nearest.iter().enumerate() {
-            let turn = p.rotation.penalty.powf(wrap_angle(st.bank[b] - st.angle).abs() / step);
+            let turn = p
+                .rotation
+                .penalty
+                .powf(wrap_angle(st.bank[b] - st.angle).abs() / step);
             let mut win = (mid, f64::NEG_INFINITY);
             for (si, lane) in st.lanes.iter().enumerate() {
                 let mut score = lane.peaks[ni];
@@ -421,7 +501,11 @@ impl Tracker for SiamTracker {
         peaks.clear();
         for &t in order.iter() {
             gaussian_weights_into(nearest.len(), t as f64, p.rotation.sigma, &mut st.weights);
-            fuse_slices(st.angle_maps.iter().map(|m| m.as_slice().unwrap_or(&[])), &st.weights, &mut st.fused);
+            fuse_slices(
+                st.angle_maps.iter().map(|m| m.as_slice().unwrap_or(&[])),
+                &st.weights,
+                &mut st.fused,
+            );
             if st.colour.is_some() {
                 for (v, c) in st.fused.iter_mut().zip(&st.colour_map) {
                     *v = (1.0 - alpha) * *v + alpha * c;
@@ -433,11 +517,19 @@ impl Tracker for SiamTracker {
             let (dy, dx) = peak.shift(gh, gw);
             let s = st.scale * scales[per_angle[t].0];
             let (ox, oy) = st.lanes[mid].sampler.to_frame(dy, dx, st.base_angle, s);
-            candidates.push((Point::new(st.centre.x + ox, st.centre.y + oy), peak.value as f64));
+            candidates.push((
+                Point::new(st.centre.x + ox, st.centre.y + oy),
+                peak.value as f64,
+            ));
             peaks.push(conf);
         }
-        let c = if candidates.len() > 1 { pick_candidate(candidates, st.centre) } else { 0 };
-        let (Some(&t), Some(&(measured, _)), Some(&confidence)) = (order.get(c), candidates.get(c), peaks.get(c))
+        let c = if candidates.len() > 1 {
+            pick_candidate(candidates, st.centre)
+        } else {
+            0
+        };
+        let (Some(&t), Some(&(measured, _)), Some(&confidence)) =
+            (order.get(c), candidates.get(c), peaks.get(c))
         else {
             return Err(TrackError::Unavailable("no response".into()));
         };
@@ -467,11 +559,18 @@ impl Tracker for SiamTracker {
             if let Some(model) = &mut st.colour {
                 // The new estimate in the central window's pixels.
                 let s = &st.lanes[mid].sampler;
-                let (dy, dx) =
-                    s.from_frame(st.centre.x - old_centre.x, st.centre.y - old_centre.y, st.base_angle, old_scale);
+                let (dy, dx) = s.from_frame(
+                    st.centre.x - old_centre.x,
+                    st.centre.y - old_centre.y,
+                    st.base_angle,
+                    old_scale,
+                );
                 let (pw, ph) = (s.patch().dim().2, s.patch().dim().1);
                 let cell = s.cell() as f64;
-                let (cx, cy) = ((pw as f64 - 1.0) / 2.0 + dx * cell, (ph as f64 - 1.0) / 2.0 + dy * cell);
+                let (cx, cy) = (
+                    (pw as f64 - 1.0) / 2.0 + dx * cell,
+                    (ph as f64 - 1.0) / 2.0 + dy * cell,
+                );
                 let k = box_k * st.scale / old_scale;
                 let target = RotatedRect::new(cx, cy, st.size.0 * k, st.size.1 * k, st.angle);
                 model.learn(s.patch().view(), target, p.colour.learning_rate as f32);
@@ -484,6 +583,54 @@ impl Tracker for SiamTracker {
             st.size.1 * st.scale,
             wrap_angle(st.base_angle + st.angle),
         );
-        Ok(Estimate { region, confidence, lost })
+        Ok(Estimate {
+            region,
+            confidence,
+            lost,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cells(mask: &[f32], gw: usize) -> Vec<(usize, usize)> {
+        mask.iter()
+            .enumerate()
+            .filter(|(_, v)| **v > 0.0)
+            .map(|(k, _)| (k / gw, k % gw))
+            .collect()
+    }
+
+    #[test]
+    fn exemplar_mask_turns_with_the_exemplar() {
+        let (gh, gw) = (9, 9);
+        // A 5-wide, 3-high box: upright it spans columns 2..=6 and rows 3..=5.
+        let upright = exemplar_mask(gh, gw, 5.0, 3.0, 0.0);
+        let c = cells(&upright, gw);
+        assert_eq!(c.len(), 15);
+        assert!(
+            c.iter()
+                .all(|&(i, j)| (3..=5).contains(&i) && (2..=6).contains(&j))
+        );
+        // Turned a quarter turn either way it is the transposed box.
+        for beta in [std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2] {
+            let turned = cells(&exemplar_mask(gh, gw, 5.0, 3.0, beta), gw);
+            let transposed: Vec<_> = c
+                .iter()
+                .map(|&(i, j)| (j, i))
+                .collect::<std::collections::BTreeSet<_>>()
+                .into_iter()
+                .collect();
+            assert_eq!(turned, transposed);
+        }
+        // An eighth of a turn keeps the area but leaves the upright box.
+        let diag = cells(
+            &exemplar_mask(gh, gw, 5.0, 3.0, std::f64::consts::FRAC_PI_4),
+            gw,
+        );
+        assert!(diag.iter().any(|&(i, _)| !(3..=5).contains(&i)));
+        assert!((diag.len() as i64 - 15).abs() <= 4, "{}", diag.len());
     }
 }

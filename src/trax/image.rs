@@ -19,7 +19,12 @@ pub enum ImageRef {
     /// A file on disk.
     Path(PathBuf),
     /// Raw pixels: `image:<w>;<h>;<format>;<base64>`.
-    Memory { width: u64, height: u64, format: PixelFormat, data: Vec<u8> },
+    Memory {
+        width: u64,
+        height: u64,
+        format: PixelFormat,
+        data: Vec<u8>,
+    },
     /// An encoded file in memory: `data:<mime>;<base64>`.
     Buffer { mime: String, data: Vec<u8> },
 }
@@ -57,12 +62,17 @@ pub enum ImageError {
     #[error("bad buffer image: {0}")]
     BadBuffer(String),
     #[error("image '{name}' is {width}x{height}, larger than the limit of {MAX_PIXELS} pixels")]
-    TooLarge { name: String, width: u64, height: u64 },
+    TooLarge {
+        name: String,
+        width: u64,
+        height: u64,
+    },
     #[error(transparent)]
     Decode(#[from] decode::DecodeError),
 }
 
-const B64: base64::engine::GeneralPurpose = base64::engine::general_purpose::STANDARD_PAD_INDIFFERENT;
+const B64: base64::engine::GeneralPurpose =
+    base64::engine::general_purpose::STANDARD_PAD_INDIFFERENT;
 
 impl ImageRef {
     /// Parses an image argument.
@@ -87,7 +97,12 @@ impl ImageRef {
         match self {
             ImageRef::Path(p) => decode_file(&read_file(p)?, p),
             ImageRef::Buffer { mime, data } => decode_checked(data, &format!("data:{mime}")),
-            ImageRef::Memory { width, height, format, data } => Ok(memory_to_planar(*width, *height, *format, data)),
+            ImageRef::Memory {
+                width,
+                height,
+                format,
+                data,
+            } => Ok(memory_to_planar(*width, *height, *format, data)),
         }
     }
 }
@@ -100,7 +115,10 @@ pub fn load(arg: &str) -> Result<Planar, ImageError> {
 /// The path named by a file image reference (`file://` + path, `file:` + path or a plain path),
 /// exactly as [`ImageRef::parse`] reads it; `None` for memory, buffer, URL and empty references.
 pub fn file_path(s: &str) -> Option<&str> {
-    if let Some(p) = s.strip_prefix("file://").or_else(|| s.strip_prefix("file:")) {
+    if let Some(p) = s
+        .strip_prefix("file://")
+        .or_else(|| s.strip_prefix("file:"))
+    {
         return (!p.is_empty()).then_some(p);
     }
     if s.is_empty() || s.starts_with("image:") || s.starts_with("data:") || looks_like_url(s) {
@@ -111,7 +129,13 @@ pub fn file_path(s: &str) -> Option<&str> {
 
 /// Reads an image file's bytes; the error is the one [`ImageRef::load`] reports.
 pub fn read_file(path: &Path) -> Result<Vec<u8>, ImageError> {
-    std::fs::read(path).map_err(|source| decode::DecodeError::Io { path: path.display().to_string(), source }.into())
+    std::fs::read(path).map_err(|source| {
+        decode::DecodeError::Io {
+            path: path.display().to_string(),
+            source,
+        }
+        .into()
+    })
 }
 
 /// Decodes the bytes of the image file `path`, as [`ImageRef::load`] does after [`read_file`].
@@ -125,7 +149,9 @@ fn looks_like_url(s: &str) -> bool {
             let scheme = &s[..pos];
             !scheme.is_empty()
                 && scheme.starts_with(|c: char| c.is_ascii_alphabetic())
-                && scheme.chars().all(|c| c.is_ascii_alphanumeric() || "+.-".contains(c))
+                && scheme
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "+.-".contains(c))
         }
         None => false,
     }
@@ -134,15 +160,23 @@ fn looks_like_url(s: &str) -> bool {
 fn parse_memory(rest: &str) -> Result<ImageRef, ImageError> {
     let bad = |m: String| ImageError::BadMemory(m);
     let mut parts = rest.splitn(4, ';');
-    let (Some(w), Some(h), Some(f), Some(b64)) = (parts.next(), parts.next(), parts.next(), parts.next()) else {
-        return Err(bad("expected image:<width>;<height>;<rgb|gray8|gray16>;<base64>".into()));
+    let (Some(w), Some(h), Some(f), Some(b64)) =
+        (parts.next(), parts.next(), parts.next(), parts.next())
+    else {
+        return Err(bad(
+            "expected image:<width>;<height>;<rgb|gray8|gray16>;<base64>".into(),
+        ));
     };
     let dim = |v: &str| v.trim().parse::<u64>().ok().filter(|&d| d > 0);
     let (Some(width), Some(height)) = (dim(w), dim(h)) else {
         return Err(bad(format!("bad size '{w}x{h}'")));
     };
     if width.saturating_mul(height) > MAX_PIXELS {
-        return Err(ImageError::TooLarge { name: "image:".into(), width, height });
+        return Err(ImageError::TooLarge {
+            name: "image:".into(),
+            width,
+            height,
+        });
     }
     let format = match f {
         "rgb" => PixelFormat::Rgb,
@@ -154,38 +188,69 @@ fn parse_memory(rest: &str) -> Result<ImageRef, ImageError> {
     // Check the encoded length first so a wrong size never allocates the decoded buffer.
     let max_encoded = expected.div_ceil(3) * 4;
     if (b64.len() as u64) > max_encoded + 4 {
-        return Err(bad(format!("{} base64 characters for {expected} bytes of pixels", b64.len())));
+        return Err(bad(format!(
+            "{} base64 characters for {expected} bytes of pixels",
+            b64.len()
+        )));
     }
-    let data = B64.decode(b64.trim()).map_err(|e| bad(format!("invalid base64: {e}")))?;
+    let data = B64
+        .decode(b64.trim())
+        .map_err(|e| bad(format!("invalid base64: {e}")))?;
     if data.len() as u64 != expected {
-        return Err(bad(format!("{}x{} {f} needs {expected} bytes, got {}", width, height, data.len())));
+        return Err(bad(format!(
+            "{}x{} {f} needs {expected} bytes, got {}",
+            width,
+            height,
+            data.len()
+        )));
     }
-    Ok(ImageRef::Memory { width, height, format, data })
+    Ok(ImageRef::Memory {
+        width,
+        height,
+        format,
+        data,
+    })
 }
 
 fn parse_buffer(rest: &str) -> Result<ImageRef, ImageError> {
     let Some((mime, b64)) = rest.split_once(';') else {
-        return Err(ImageError::BadBuffer("expected data:<mime>;<base64>".into()));
+        return Err(ImageError::BadBuffer(
+            "expected data:<mime>;<base64>".into(),
+        ));
     };
     // libtrax writes `data:<mime>;<base64>`; also accept the RFC 2397 `;base64,` form.
     let b64 = b64.strip_prefix("base64,").unwrap_or(b64);
-    let data = B64.decode(b64.trim()).map_err(|e| ImageError::BadBuffer(format!("invalid base64: {e}")))?;
+    let data = B64
+        .decode(b64.trim())
+        .map_err(|e| ImageError::BadBuffer(format!("invalid base64: {e}")))?;
     if data.is_empty() {
         return Err(ImageError::BadBuffer("no image data".into()));
     }
-    Ok(ImageRef::Buffer { mime: mime.to_string(), data })
+    Ok(ImageRef::Buffer {
+        mime: mime.to_string(),
+        data,
+    })
 }
 
 /// Reads the header for the size, refuses oversize images, then decodes.
 fn decode_checked(bytes: &[u8], name: &str) -> Result<Planar, ImageError> {
-    let format_err = |reason: String| decode::DecodeError::Format { path: name.to_string(), reason };
+    let format_err = |reason: String| decode::DecodeError::Format {
+        path: name.to_string(),
+        reason,
+    };
     let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| format_err(e.to_string()))?;
-    let (w, h) = reader.into_dimensions().map_err(|e| format_err(e.to_string()))?;
+    let (w, h) = reader
+        .into_dimensions()
+        .map_err(|e| format_err(e.to_string()))?;
     let (width, height) = (u64::from(w), u64::from(h));
     if width.saturating_mul(height) > MAX_PIXELS {
-        return Err(ImageError::TooLarge { name: name.to_string(), width, height });
+        return Err(ImageError::TooLarge {
+            name: name.to_string(),
+            width,
+            height,
+        });
     }
     Ok(decode::from_bytes(bytes, name)?)
 }
@@ -193,8 +258,12 @@ fn decode_checked(bytes: &[u8], name: &str) -> Result<Planar, ImageError> {
 fn memory_to_planar(width: u64, height: u64, format: PixelFormat, data: &[u8]) -> Planar {
     let (w, h) = (width as usize, height as usize);
     match format {
-        PixelFormat::Rgb => Planar::from_shape_fn((3, h, w), |(c, i, j)| f32::from(data[3 * (i * w + j) + c])),
-        PixelFormat::Gray8 => Planar::from_shape_fn((1, h, w), |(_, i, j)| f32::from(data[i * w + j])),
+        PixelFormat::Rgb => {
+            Planar::from_shape_fn((3, h, w), |(c, i, j)| f32::from(data[3 * (i * w + j) + c]))
+        }
+        PixelFormat::Gray8 => {
+            Planar::from_shape_fn((1, h, w), |(_, i, j)| f32::from(data[i * w + j]))
+        }
         PixelFormat::Gray16 => Planar::from_shape_fn((1, h, w), |(_, i, j)| {
             let k = 2 * (i * w + j);
             f32::from(u16::from_le_bytes([data[k], data[k + 1]])) / 257.0
@@ -215,11 +284,26 @@ mod tests {
 
     #[test]
     fn path_forms() {
-        assert_eq!(ImageRef::parse("file:///tmp/a b/\"q\".jpg").unwrap(), ImageRef::Path("/tmp/a b/\"q\".jpg".into()));
-        assert_eq!(ImageRef::parse("file:/tmp/x.jpg").unwrap(), ImageRef::Path("/tmp/x.jpg".into()));
-        assert_eq!(ImageRef::parse("/tmp/x%20y.jpg").unwrap(), ImageRef::Path("/tmp/x%20y.jpg".into()));
-        assert_eq!(ImageRef::parse("rel/x.jpg").unwrap(), ImageRef::Path("rel/x.jpg".into()));
-        assert!(matches!(ImageRef::parse("http://host/x.jpg"), Err(ImageError::Unsupported(_))));
+        assert_eq!(
+            ImageRef::parse("file:///tmp/a b/\"q\".jpg").unwrap(),
+            ImageRef::Path("/tmp/a b/\"q\".jpg".into())
+        );
+        assert_eq!(
+            ImageRef::parse("file:/tmp/x.jpg").unwrap(),
+            ImageRef::Path("/tmp/x.jpg".into())
+        );
+        assert_eq!(
+            ImageRef::parse("/tmp/x%20y.jpg").unwrap(),
+            ImageRef::Path("/tmp/x%20y.jpg".into())
+        );
+        assert_eq!(
+            ImageRef::parse("rel/x.jpg").unwrap(),
+            ImageRef::Path("rel/x.jpg".into())
+        );
+        assert!(matches!(
+            ImageRef::parse("http://host/x.jpg"),
+            Err(ImageError::Unsupported(_))
+        ));
         assert!(matches!(ImageRef::parse(""), Err(ImageError::Empty)));
         assert!(matches!(ImageRef::parse("file://"), Err(ImageError::Empty)));
     }
@@ -233,14 +317,25 @@ mod tests {
         let g = load(&format!("image:1;2;gray8;{}", B64.encode([10u8, 200]))).unwrap();
         assert_eq!(g.shape(), &[1, 2, 1]);
         assert_eq!((g[[0, 0, 0]], g[[0, 1, 0]]), (10.0, 200.0));
-        let g16 = load(&format!("image:1;1;gray16;{}", B64.encode(65535u16.to_le_bytes()))).unwrap();
+        let g16 = load(&format!(
+            "image:1;1;gray16;{}",
+            B64.encode(65535u16.to_le_bytes())
+        ))
+        .unwrap();
         assert_eq!(g16[[0, 0, 0]], 255.0);
-        for bad in
-            ["image:2;1;rgb;AAAA", "image:2;1;rgbx;AAAAAAAA", "image:0;1;rgb;", "image:2;1;rgb", "image:2;1;rgb;!!!!"]
-        {
+        for bad in [
+            "image:2;1;rgb;AAAA",
+            "image:2;1;rgbx;AAAAAAAA",
+            "image:0;1;rgb;",
+            "image:2;1;rgb",
+            "image:2;1;rgb;!!!!",
+        ] {
             assert!(matches!(load(bad), Err(ImageError::BadMemory(_))), "{bad}");
         }
-        assert!(matches!(load("image:20000;20000;gray8;AAAA"), Err(ImageError::TooLarge { .. })));
+        assert!(matches!(
+            load("image:20000;20000;gray8;AAAA"),
+            Err(ImageError::TooLarge { .. })
+        ));
     }
 
     #[test]
@@ -251,9 +346,18 @@ mod tests {
         assert_eq!(f[[0, 2, 3]], 3.0);
         let g = load(&format!("data:image/png;base64,{}", B64.encode(&png))).unwrap();
         assert_eq!(g, f);
-        assert!(matches!(load("data:image/png;!!"), Err(ImageError::BadBuffer(_))));
-        assert!(matches!(load("data:image/png"), Err(ImageError::BadBuffer(_))));
-        assert!(matches!(load(&format!("data:image/png;{}", B64.encode(b"not an image"))), Err(ImageError::Decode(_))));
+        assert!(matches!(
+            load("data:image/png;!!"),
+            Err(ImageError::BadBuffer(_))
+        ));
+        assert!(matches!(
+            load("data:image/png"),
+            Err(ImageError::BadBuffer(_))
+        ));
+        assert!(matches!(
+            load(&format!("data:image/png;{}", B64.encode(b"not an image"))),
+            Err(ImageError::Decode(_))
+        ));
     }
 
     fn crc32(bytes: &[u8]) -> u32 {
@@ -261,7 +365,11 @@ mod tests {
         for &b in bytes {
             crc ^= u32::from(b);
             for _ in 0..8 {
-                crc = if crc & 1 == 1 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+                crc = if crc & 1 == 1 {
+                    (crc >> 1) ^ 0xEDB8_8320
+                } else {
+                    crc >> 1
+                };
             }
         }
         !crc
@@ -276,7 +384,17 @@ mod tests {
         let crc = crc32(&png[12..29]);
         png[29..33].copy_from_slice(&crc.to_be_bytes());
         let err = decode_checked(&png, "bomb.png").unwrap_err();
-        assert!(matches!(err, ImageError::TooLarge { width: 20000, height: 20000, .. }), "{err}");
+        assert!(
+            matches!(
+                err,
+                ImageError::TooLarge {
+                    width: 20000,
+                    height: 20000,
+                    ..
+                }
+            ),
+            "{err}"
+        );
     }
 
     #[test]

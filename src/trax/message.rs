@@ -70,13 +70,20 @@ pub struct Message {
 /// True when `key` may be written as a property key: at most 64 characters of `[A-Za-z0-9._]`.
 /// The empty key is valid, as in libtrax.
 pub fn is_valid_key(key: &[u8]) -> bool {
-    key.len() <= MAX_KEY_LEN && key.iter().all(|&b| b.is_ascii_alphanumeric() || b == b'.' || b == b'_')
+    key.len() <= MAX_KEY_LEN
+        && key
+            .iter()
+            .all(|&b| b.is_ascii_alphanumeric() || b == b'.' || b == b'_')
 }
 
 impl Message {
     /// A message with no arguments and no properties.
     pub fn new(kind: MessageType) -> Self {
-        Self { kind, args: Vec::new(), props: Vec::new() }
+        Self {
+            kind,
+            args: Vec::new(),
+            props: Vec::new(),
+        }
     }
 
     /// Appends a positional argument.
@@ -93,13 +100,18 @@ impl Message {
 
     /// The value of the last property named `key`.
     pub fn get(&self, key: &str) -> Option<&str> {
-        self.props.iter().rev().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
+        self.props
+            .iter()
+            .rev()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
     }
 
     /// Serialises the message as libtrax does: `@@TRAX:<type> "<arg>" "<key>=<value>" \n`, with
     /// `"`, `\` and newline escaped in arguments and values. The result is one whole line.
     pub fn to_line(&self) -> String {
-        let mut out = String::with_capacity(16 + self.args.iter().map(|a| a.len() + 3).sum::<usize>());
+        let mut out =
+            String::with_capacity(16 + self.args.iter().map(|a| a.len() + 3).sum::<usize>());
         out.push_str(PREFIX);
         out.push_str(self.kind.as_str());
         out.push(' ');
@@ -148,7 +160,10 @@ pub fn parse_line(line: &[u8]) -> Parsed {
     let Some(rest) = line.strip_prefix(PREFIX.as_bytes()) else {
         return Parsed::Ignored;
     };
-    let type_len = rest.iter().take_while(|b| b.is_ascii_alphanumeric()).count();
+    let type_len = rest
+        .iter()
+        .take_while(|b| b.is_ascii_alphanumeric())
+        .count();
     let (name, mut rest) = rest.split_at(type_len);
     // After the type: end of line, a space, or (tolerated) `\r` characters before the end.
     match rest.first() {
@@ -187,7 +202,10 @@ struct Token {
 
 /// Reads a token starting at `start`; returns it and the index just after it.
 fn read_token(s: &[u8], start: usize, quoted: bool) -> (Token, usize) {
-    let mut tok = Token { bytes: Vec::new(), eq: None };
+    let mut tok = Token {
+        bytes: Vec::new(),
+        eq: None,
+    };
     let mut i = start;
     while i < s.len() {
         let b = s[i];
@@ -252,7 +270,13 @@ mod tests {
             r#"@@TRAX:initialize "file://<TMPDIR>/a b/\"q\".jpg" "10.0000,20.0000,30.0000,40.0000" "init.prop=x=y" "#,
         );
         assert_eq!(m.kind, MessageType::Initialize);
-        assert_eq!(m.args, vec![r#"file://<TMPDIR>/a b/"q".jpg"#, "10.0000,20.0000,30.0000,40.0000"]);
+        assert_eq!(
+            m.args,
+            vec![
+                r#"file://<TMPDIR>/a b/"q".jpg"#,
+                "10.0000,20.0000,30.0000,40.0000"
+            ]
+        );
         assert_eq!(m.props, vec![("init.prop".to_string(), "x=y".to_string())]);
     }
 
@@ -323,13 +347,21 @@ mod tests {
     #[test]
     fn stray_byte_after_quote_starts_a_new_token() {
         assert_eq!(msg(r#"@@TRAX:state "1"x"#).args, vec!["1", "x"]);
-        assert_eq!(msg(r#"@@TRAX:state "unterminated"#).args, vec!["unterminated"]);
+        assert_eq!(
+            msg(r#"@@TRAX:state "unterminated"#).args,
+            vec!["unterminated"]
+        );
     }
 
     #[test]
     fn writer_matches_libtrax_format() {
-        let m = Message::new(MessageType::State).arg("1.0000,2.0000,3.0000,4.0000").prop("confidence", "0.5000");
-        assert_eq!(m.to_line(), "@@TRAX:state \"1.0000,2.0000,3.0000,4.0000\" \"confidence=0.5000\" \n");
+        let m = Message::new(MessageType::State)
+            .arg("1.0000,2.0000,3.0000,4.0000")
+            .prop("confidence", "0.5000");
+        assert_eq!(
+            m.to_line(),
+            "@@TRAX:state \"1.0000,2.0000,3.0000,4.0000\" \"confidence=0.5000\" \n"
+        );
         assert_eq!(Message::new(MessageType::Quit).to_line(), "@@TRAX:quit \n");
         let q = Message::new(MessageType::Quit).prop("trax.reason", "giving up");
         assert_eq!(q.to_line(), "@@TRAX:quit \"trax.reason=giving up\" \n");
@@ -338,9 +370,14 @@ mod tests {
     #[test]
     fn writer_escapes_and_reader_decodes_back() {
         let value = "a \"quoted\" \\ back\nslash";
-        let m = Message::new(MessageType::State).arg("1,2,3,4").prop("msg", value);
+        let m = Message::new(MessageType::State)
+            .arg("1,2,3,4")
+            .prop("msg", value);
         let line = m.to_line();
-        assert_eq!(line, "@@TRAX:state \"1,2,3,4\" \"msg=a \\\"quoted\\\" \\\\ back\\nslash\" \n");
+        assert_eq!(
+            line,
+            "@@TRAX:state \"1,2,3,4\" \"msg=a \\\"quoted\\\" \\\\ back\\nslash\" \n"
+        );
         assert_eq!(line.matches('\n').count(), 1);
         assert_eq!(msg(&line), m);
     }

@@ -28,10 +28,18 @@ pub fn predict_next(reference: &str) -> Option<String> {
     let name_start = reference.len() - path.len() + path.rfind('/').map_or(0, |i| i + 1);
     let name = &reference[name_start..];
     let end = name_start + name.rfind(|c: char| c.is_ascii_digit())? + 1;
-    let start = reference[..end].trim_end_matches(|c: char| c.is_ascii_digit()).len().max(name_start);
+    let start = reference[..end]
+        .trim_end_matches(|c: char| c.is_ascii_digit())
+        .len()
+        .max(name_start);
     let digits = &reference[start..end];
     let next = digits.parse::<u64>().ok()?.checked_add(1)?;
-    Some(format!("{}{next:0width$}{}", &reference[..start], &reference[end..], width = digits.len()))
+    Some(format!(
+        "{}{next:0width$}{}",
+        &reference[..start],
+        &reference[end..],
+        width = digits.len()
+    ))
 }
 
 /// What was seen of a file: its length and modification time.
@@ -48,7 +56,10 @@ fn identity(path: &Path) -> Option<Identity> {
     if !m.is_file() {
         return None;
     }
-    Some(Identity { len: m.len(), modified: m.modified().ok()? })
+    Some(Identity {
+        len: m.len(),
+        modified: m.modified().ok()?,
+    })
 }
 
 /// A finished speculative decode.
@@ -69,7 +80,11 @@ fn speculate(path: &Path) -> Option<Decoded> {
         return None;
     }
     let frame = image::decode_file(&bytes, path).ok()?;
-    Some(Decoded { identity: before, bytes, frame })
+    Some(Decoded {
+        identity: before,
+        bytes,
+        frame,
+    })
 }
 
 /// At most the first 200 characters of `s` (for logs: a memory image argument can be megabytes).
@@ -99,8 +114,16 @@ pub struct PrefetchStats {
 
 impl std::fmt::Display for PrefetchStats {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let PrefetchStats { started, hits, wrong, unusable } = self;
-        write!(f, "{started} speculative decodes, {hits} used, {wrong} wrong guesses, {unusable} unusable")
+        let PrefetchStats {
+            started,
+            hits,
+            wrong,
+            unusable,
+        } = self;
+        write!(
+            f,
+            "{started} speculative decodes, {hits} used, {wrong} wrong guesses, {unusable} unusable"
+        )
     }
 }
 
@@ -130,11 +153,17 @@ impl Prefetch {
             return;
         };
         let target = path.clone();
-        let spawned = std::thread::Builder::new().name("rotrack-prefetch".into()).spawn(move || speculate(&target));
+        let spawned = std::thread::Builder::new()
+            .name("rotrack-prefetch".into())
+            .spawn(move || speculate(&target));
         match spawned {
             Ok(handle) => {
                 self.stats.started += 1;
-                self.guess = Some(Guess { reference, path, handle });
+                self.guess = Some(Guess {
+                    reference,
+                    path,
+                    handle,
+                });
             }
             Err(e) => tracing::debug!("prefetch: cannot spawn a thread: {e}"),
         }
@@ -159,21 +188,31 @@ impl Prefetch {
         let guess = self.guess.take()?;
         if guess.reference != requested {
             self.stats.wrong += 1;
-            tracing::debug!("prefetch: guessed {:?}, got {:?}", guess.reference, short(requested));
+            tracing::debug!(
+                "prefetch: guessed {:?}, got {:?}",
+                guess.reference,
+                short(requested)
+            );
             return None;
         }
         let verified = guess.handle.join().ok().flatten().filter(|d| {
-            identity(&guess.path) == Some(d.identity) && std::fs::read(&guess.path).is_ok_and(|b| b == d.bytes)
+            identity(&guess.path) == Some(d.identity)
+                && std::fs::read(&guess.path).is_ok_and(|b| b == d.bytes)
         });
         match verified {
             Some(d) => {
                 self.stats.hits += 1;
-                tracing::debug!("prefetch: using {requested:?} ({})", if ready { "ready" } else { "waited" });
+                tracing::debug!(
+                    "prefetch: using {requested:?} ({})",
+                    if ready { "ready" } else { "waited" }
+                );
                 Some(d.frame)
             }
             None => {
                 self.stats.unusable += 1;
-                tracing::debug!("prefetch: {requested:?} failed or changed since it was read; loading it again");
+                tracing::debug!(
+                    "prefetch: {requested:?} failed or changed since it was read; loading it again"
+                );
                 None
             }
         }
@@ -196,30 +235,54 @@ mod tests {
     #[test]
     fn increments_the_last_number_of_the_name_keeping_its_width() {
         assert_eq!(next("00000009.jpg").as_deref(), Some("00000010.jpg"));
-        assert_eq!(next("/seq/color/00000001.jpg").as_deref(), Some("/seq/color/00000002.jpg"));
+        assert_eq!(
+            next("/seq/color/00000001.jpg").as_deref(),
+            Some("/seq/color/00000002.jpg")
+        );
         assert_eq!(next("frame_99.png").as_deref(), Some("frame_100.png"));
         assert_eq!(next("img7.jpg").as_deref(), Some("img8.jpg"));
         assert_eq!(next("a1b2c3").as_deref(), Some("a1b2c4"));
-        assert_eq!(next("v2_frame0099_x.png").as_deref(), Some("v2_frame0100_x.png"));
+        assert_eq!(
+            next("v2_frame0099_x.png").as_deref(),
+            Some("v2_frame0100_x.png")
+        );
         assert_eq!(next("999").as_deref(), Some("1000"));
         assert_eq!(next("0").as_deref(), Some("1"));
     }
 
     #[test]
     fn directories_are_never_changed() {
-        assert_eq!(next("/data/seq12/img7.jpg").as_deref(), Some("/data/seq12/img8.jpg"));
+        assert_eq!(
+            next("/data/seq12/img7.jpg").as_deref(),
+            Some("/data/seq12/img8.jpg")
+        );
         assert_eq!(next("/data/seq12/frame.jpg"), None);
         assert_eq!(next("/data/2024/"), None);
         assert_eq!(next("12/34"), Some("12/35".into()));
-        assert_eq!(next("file:///data/v3/00000041.png").as_deref(), Some("file:///data/v3/00000042.png"));
+        assert_eq!(
+            next("file:///data/v3/00000041.png").as_deref(),
+            Some("file:///data/v3/00000042.png")
+        );
     }
 
     #[test]
     fn prefixes_spaces_and_quotes_are_kept() {
-        assert_eq!(next("file:///tmp/a b/\"q\" 07.png").as_deref(), Some("file:///tmp/a b/\"q\" 08.png"));
-        assert_eq!(next("file:/tmp/9 lives/x 009.jpg").as_deref(), Some("file:/tmp/9 lives/x 010.jpg"));
-        assert_eq!(next("file://rel/0001.jpg").as_deref(), Some("file://rel/0002.jpg"));
-        assert_eq!(next("rel dir/it's 1.jpg").as_deref(), Some("rel dir/it's 2.jpg"));
+        assert_eq!(
+            next("file:///tmp/a b/\"q\" 07.png").as_deref(),
+            Some("file:///tmp/a b/\"q\" 08.png")
+        );
+        assert_eq!(
+            next("file:/tmp/9 lives/x 009.jpg").as_deref(),
+            Some("file:/tmp/9 lives/x 010.jpg")
+        );
+        assert_eq!(
+            next("file://rel/0001.jpg").as_deref(),
+            Some("file://rel/0002.jpg")
+        );
+        assert_eq!(
+            next("rel dir/it's 1.jpg").as_deref(),
+            Some("rel dir/it's 2.jpg")
+        );
         assert_eq!(next("/tmp/é/ü9.png").as_deref(), Some("/tmp/é/ü10.png"));
     }
 
@@ -231,7 +294,10 @@ mod tests {
         assert_eq!(next(""), None);
         assert_eq!(next("file://"), None);
         assert_eq!(next("/tmp/frame.jpg"), None);
-        assert_eq!(next("18446744073709551614.jpg").as_deref(), Some("18446744073709551615.jpg"));
+        assert_eq!(
+            next("18446744073709551614.jpg").as_deref(),
+            Some("18446744073709551615.jpg")
+        );
         assert_eq!(next("18446744073709551615.jpg"), None);
         assert_eq!(next("99999999999999999999999.jpg"), None);
     }
@@ -245,7 +311,9 @@ mod tests {
 
     fn png(dir: &Path, name: &str, grey: u8) -> (PathBuf, String) {
         let p = dir.join(name);
-        ::image::RgbImage::from_fn(8, 6, |x, y| ::image::Rgb([grey, x as u8, y as u8])).save(&p).unwrap();
+        ::image::RgbImage::from_fn(8, 6, |x, y| ::image::Rgb([grey, x as u8, y as u8]))
+            .save(&p)
+            .unwrap();
         let r = format!("file://{}", p.display());
         (p, r)
     }
@@ -269,7 +337,15 @@ mod tests {
         p.start(r.clone());
         assert_eq!(p.take(&r), Some(image::load(&r).unwrap()));
         assert_eq!(p.take(&r), None, "a guess is used once");
-        assert_eq!(p.stats(), PrefetchStats { started: 1, hits: 1, wrong: 0, unusable: 0 });
+        assert_eq!(
+            p.stats(),
+            PrefetchStats {
+                started: 1,
+                hits: 1,
+                wrong: 0,
+                unusable: 0
+            }
+        );
     }
 
     #[test]
@@ -303,7 +379,12 @@ mod tests {
         let last = changed.len() - 1;
         changed[last] ^= 0xFF;
         std::fs::write(&path, &changed).unwrap();
-        std::fs::File::options().write(true).open(&path).unwrap().set_modified(mtime).unwrap();
+        std::fs::File::options()
+            .write(true)
+            .open(&path)
+            .unwrap()
+            .set_modified(mtime)
+            .unwrap();
         assert_eq!(identity(&path).map(|i| i.len), Some(original.len() as u64));
         assert_eq!(p.take(&r), None);
         assert_eq!(p.stats().unusable, 2);
@@ -321,7 +402,15 @@ mod tests {
         wait_ready(&p);
         png(d.path(), "0002.png", 9);
         assert_eq!(p.take(&r), None);
-        assert_eq!(p.stats(), PrefetchStats { started: 2, hits: 0, wrong: 0, unusable: 2 });
+        assert_eq!(
+            p.stats(),
+            PrefetchStats {
+                started: 2,
+                hits: 0,
+                wrong: 0,
+                unusable: 2
+            }
+        );
         p.start("image:1;1;gray8;AA==".into());
         assert_eq!(p.stats().started, 2, "memory images are not speculated");
     }
@@ -330,7 +419,10 @@ mod tests {
     fn directories_and_fifos_are_not_read() {
         let d = tempfile::tempdir().unwrap();
         let fifo = d.path().join("0003.png");
-        let made = std::process::Command::new("mkfifo").arg(&fifo).status().is_ok_and(|s| s.success());
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .is_ok_and(|s| s.success());
         let mut refs = vec![d.path().display().to_string()];
         if made {
             refs.push(fifo.display().to_string());

@@ -139,7 +139,10 @@ impl ParamsFactory {
         params: Params,
         build: impl Fn(&Params) -> Result<Box<dyn Tracker>, TrackError> + Send + Sync + 'static,
     ) -> Self {
-        Self { params, build: Box::new(build) }
+        Self {
+            params,
+            build: Box::new(build),
+        }
     }
 }
 
@@ -157,7 +160,10 @@ impl TrackerFactory for ParamsFactory {
 /// A key that is set but unknown, or has a bad value, is an error naming the valid keys.
 pub fn apply_properties(params: &mut Params, props: &[(String, String)]) -> Result<(), ParamError> {
     let keys = params.keys();
-    let sections: BTreeSet<&str> = keys.iter().map(|k| k.split('.').next().unwrap_or(k)).collect();
+    let sections: BTreeSet<&str> = keys
+        .iter()
+        .map(|k| k.split('.').next().unwrap_or(k))
+        .collect();
     for (k, v) in props {
         let key = if let Some(rest) = k.strip_prefix("rotrack.") {
             rest
@@ -209,7 +215,10 @@ struct Fail {
 }
 
 fn input(reason: impl Into<String>) -> Fail {
-    Fail { code: exit::INPUT, reason: reason.into() }
+    Fail {
+        code: exit::INPUT,
+        reason: reason.into(),
+    }
 }
 
 impl From<TrackError> for Fail {
@@ -218,7 +227,10 @@ impl From<TrackError> for Fail {
             TrackError::BadRegion(_) | TrackError::BadFrame(_) => exit::INPUT,
             TrackError::Unavailable(_) => exit::TRACKER,
         };
-        Fail { code, reason: format!("tracker error: {e}") }
+        Fail {
+            code,
+            reason: format!("tracker error: {e}"),
+        }
     }
 }
 
@@ -269,19 +281,33 @@ pub struct Report {
 
 /// Runs one TraX session: sends the hello, then answers messages until `quit`, end of input,
 /// an error, or `shutdown` completes (its output names the signal).
-pub async fn run<R, W, F, S>(reader: R, writer: W, factory: Arc<F>, config: Config, shutdown: S) -> Outcome
+pub async fn run<R, W, F, S>(
+    reader: R,
+    writer: W,
+    factory: Arc<F>,
+    config: Config,
+    shutdown: S,
+) -> Outcome
 where
     R: AsyncRead + Unpin,
     W: AsyncWrite + Unpin,
     F: TrackerFactory,
     S: Future<Output = &'static str>,
 {
-    run_reporting(reader, writer, factory, config, shutdown).await.outcome
+    run_reporting(reader, writer, factory, config, shutdown)
+        .await
+        .outcome
 }
 
 /// [`run`], also reporting the prefetch counts. A guess still in flight at the end is dropped
 /// without waiting for it.
-pub async fn run_reporting<R, W, F, S>(reader: R, writer: W, factory: Arc<F>, config: Config, shutdown: S) -> Report
+pub async fn run_reporting<R, W, F, S>(
+    reader: R,
+    writer: W,
+    factory: Arc<F>,
+    config: Config,
+    shutdown: S,
+) -> Report
 where
     R: AsyncRead + Unpin,
     W: AsyncWrite + Unpin,
@@ -291,10 +317,19 @@ where
     let mut reader = LineReader::new(BufReader::new(reader), config.max_line);
     let mut writer = LineWriter::new(writer);
     if let Err(e) = writer.send(&config.hello()).await {
-        return Report { outcome: write_failed(e), prefetch: PrefetchStats::default() };
+        return Report {
+            outcome: write_failed(e),
+            prefetch: PrefetchStats::default(),
+        };
     }
     let prefetch = config.prefetch.then(Prefetch::new);
-    let mut session = Session { config, factory, objects: Vec::new(), pending: Vec::new(), prefetch };
+    let mut session = Session {
+        config,
+        factory,
+        objects: Vec::new(),
+        pending: Vec::new(),
+        prefetch,
+    };
     tokio::pin!(shutdown);
     let outcome = loop {
         let line = tokio::select! {
@@ -316,7 +351,10 @@ where
         let msg = match parse_line(&line) {
             Parsed::Message(m) => m,
             Parsed::Ignored => {
-                tracing::debug!("ignoring line {:?}", String::from_utf8_lossy(&line[..line.len().min(200)]));
+                tracing::debug!(
+                    "ignoring line {:?}",
+                    String::from_utf8_lossy(&line[..line.len().min(200)])
+                );
                 continue;
             }
         };
@@ -340,18 +378,29 @@ where
     };
     let _ = writer.shutdown().await;
     // Dropping the session detaches a guess still in flight.
-    Report { outcome, prefetch: session.prefetch.map(|p| p.stats()).unwrap_or_default() }
+    Report {
+        outcome,
+        prefetch: session.prefetch.map(|p| p.stats()).unwrap_or_default(),
+    }
 }
 
 async fn fail<W: AsyncWrite + Unpin>(writer: &mut LineWriter<W>, f: Fail) -> Outcome {
     tracing::error!("{}", f.reason);
-    let _ = writer.send(&Message::new(MessageType::Quit).prop("trax.reason", f.reason.clone())).await;
-    Outcome::Failed { code: f.code, reason: f.reason }
+    let _ = writer
+        .send(&Message::new(MessageType::Quit).prop("trax.reason", f.reason.clone()))
+        .await;
+    Outcome::Failed {
+        code: f.code,
+        reason: f.reason,
+    }
 }
 
 fn client_gone(kind: std::io::ErrorKind) -> bool {
     use std::io::ErrorKind::*;
-    matches!(kind, BrokenPipe | ConnectionReset | ConnectionAborted | UnexpectedEof | NotConnected)
+    matches!(
+        kind,
+        BrokenPipe | ConnectionReset | ConnectionAborted | UnexpectedEof | NotConnected
+    )
 }
 
 fn write_failed(e: std::io::Error) -> Outcome {
@@ -359,7 +408,10 @@ fn write_failed(e: std::io::Error) -> Outcome {
         tracing::debug!("client gone: {e}");
         Outcome::ClientGone
     } else {
-        Outcome::Failed { code: exit::CONNECTION, reason: format!("cannot write to the client: {e}") }
+        Outcome::Failed {
+            code: exit::CONNECTION,
+            reason: format!("cannot write to the client: {e}"),
+        }
     }
 }
 
@@ -368,7 +420,10 @@ fn read_failed(e: std::io::Error) -> Outcome {
         tracing::debug!("client gone: {e}");
         Outcome::ClientGone
     } else {
-        Outcome::Failed { code: exit::CONNECTION, reason: format!("cannot read from the client: {e}") }
+        Outcome::Failed {
+            code: exit::CONNECTION,
+            reason: format!("cannot read from the client: {e}"),
+        }
     }
 }
 
@@ -376,9 +431,11 @@ fn read_failed(e: std::io::Error) -> Outcome {
 fn one_image(msg: &Message) -> Result<String, Fail> {
     match msg.args.as_slice() {
         [img] => Ok(img.clone()),
-        args => {
-            Err(input(format!("'{}' needs exactly 1 image argument (channels: color), got {}", msg.kind, args.len())))
-        }
+        args => Err(input(format!(
+            "'{}' needs exactly 1 image argument (channels: color), got {}",
+            msg.kind,
+            args.len()
+        ))),
     }
 }
 
@@ -386,7 +443,9 @@ impl<F: TrackerFactory> Session<F> {
     async fn handle(&mut self, msg: Message) -> Result<Step, Fail> {
         match (msg.kind, self.config.version) {
             (MessageType::Quit, _) => Ok(Step::Quit),
-            (MessageType::Initialize, Version::V4) => self.initialize_v4(msg).map(|_| Step::Continue),
+            (MessageType::Initialize, Version::V4) => {
+                self.initialize_v4(msg).map(|_| Step::Continue)
+            }
             (MessageType::Initialize, Version::V3) => {
                 let [img, region] = msg.args.as_slice() else {
                     return Err(input(format!(
@@ -396,7 +455,9 @@ impl<F: TrackerFactory> Session<F> {
                 };
                 let pending = self.pending_object(region, msg.props.clone())?;
                 self.objects.clear();
-                self.track(img.clone(), vec![pending]).await.map(Step::Reply)
+                self.track(img.clone(), vec![pending])
+                    .await
+                    .map(Step::Reply)
             }
             (MessageType::Frame, _) => {
                 let img = one_image(&msg)?;
@@ -413,9 +474,9 @@ impl<F: TrackerFactory> Session<F> {
                 }
                 self.track(img, new).await.map(Step::Reply)
             }
-            (kind @ (MessageType::Hello | MessageType::State), _) => {
-                Err(input(format!("unexpected '{kind}' message from the client")))
-            }
+            (kind @ (MessageType::Hello | MessageType::State), _) => Err(input(format!(
+                "unexpected '{kind}' message from the client"
+            ))),
         }
     }
 
@@ -431,21 +492,33 @@ impl<F: TrackerFactory> Session<F> {
             }
             [region] => {
                 if !(self.config.multi() || self.objects.is_empty() && self.pending.is_empty()) {
-                    return Err(input("more than one object given, but multi-object tracking is off"));
+                    return Err(input(
+                        "more than one object given, but multi-object tracking is off",
+                    ));
                 }
                 let p = self.pending_object(region, msg.props)?;
                 self.pending.push(p);
                 Ok(())
             }
-            args => Err(input(format!("'initialize' takes one region argument in TraX v4, got {}", args.len()))),
+            args => Err(input(format!(
+                "'initialize' takes one region argument in TraX v4, got {}",
+                args.len()
+            ))),
         }
     }
 
     fn pending_object(&self, text: &str, props: Vec<(String, String)>) -> Result<Pending, Fail> {
         let r = region::parse(text).map_err(|e| input(format!("bad region: {e}")))?;
         let target = region::target(&r).map_err(|e| input(format!("bad region: {e}")))?;
-        let output = self.config.output.unwrap_or_else(|| region::natural_output(&r));
-        Ok(Pending { target, output, props })
+        let output = self
+            .config
+            .output
+            .unwrap_or_else(|| region::natural_output(&r));
+        Ok(Pending {
+            target,
+            output,
+            props,
+        })
     }
 
     /// Loads the frame, starts the new objects and updates the others (in parallel, off the
@@ -461,7 +534,11 @@ impl<F: TrackerFactory> Session<F> {
         });
         let (result, prefetch) = job.await.map_err(|e| Fail {
             code: exit::TRACKER,
-            reason: if e.is_panic() { "the tracker panicked".into() } else { format!("tracking task failed: {e}") },
+            reason: if e.is_panic() {
+                "the tracker panicked".into()
+            } else {
+                format!("tracking task failed: {e}")
+            },
         })?;
         self.prefetch = prefetch;
         let (objects, estimates) = result?;
@@ -469,7 +546,11 @@ impl<F: TrackerFactory> Session<F> {
             .iter()
             .zip(&estimates)
             .map(|(o, e)| {
-                let conf = if e.confidence.is_finite() { e.confidence } else { 0.0 };
+                let conf = if e.confidence.is_finite() {
+                    e.confidence
+                } else {
+                    0.0
+                };
                 Message::new(MessageType::State)
                     .arg(region::reply(&e.region, o.output).to_text())
                     .prop("confidence", format!("{conf:.4}"))
@@ -498,13 +579,18 @@ fn step<F: TrackerFactory>(
     };
     // The guess decodes on its own thread while the trackers below work on this frame.
     let (_, h, w) = frame.dim();
-    if let (Some(p), Some(next), true) = (prefetch, prefetch::predict_next(img), h * w >= min_pixels) {
+    if let (Some(p), Some(next), true) =
+        (prefetch, prefetch::predict_next(img), h * w >= min_pixels)
+    {
         p.start(next);
     }
     let old = objects.len();
     let mut targets = Vec::with_capacity(new.len());
     for p in new {
-        objects.push(Object { tracker: factory.create(&p.props)?, output: p.output });
+        objects.push(Object {
+            tracker: factory.create(&p.props)?,
+            output: p.output,
+        });
         targets.push(p.target);
     }
     let results: Vec<Result<Estimate, TrackError>> = objects
@@ -531,18 +617,36 @@ mod tests {
             "@@TRAX:hello \"trax.version=4\" \"trax.name=rotrack\" \"trax.region=rectangle;polygon;\" \
              \"trax.image=path;memory;buffer;\" \"trax.channels=color;\" \"trax.multiobject=1\" \n"
         );
-        let v3 = Config { version: Version::V3, ..Config::default() };
+        let v3 = Config {
+            version: Version::V3,
+            ..Config::default()
+        };
         let line = v3.hello().to_line();
-        assert!(line.contains("\"trax.version=3\"") && !line.contains("multiobject"), "{line}");
+        assert!(
+            line.contains("\"trax.version=3\"") && !line.contains("multiobject"),
+            "{line}"
+        );
         assert!(!line.contains("vot="));
     }
 
     #[test]
     fn property_rule() {
         let mut p = Params::default();
-        let props = |v: &[(&str, &str)]| v.iter().map(|(a, b)| (a.to_string(), b.to_string())).collect::<Vec<_>>();
-        apply_properties(&mut p, &props(&[("trax.x", "1"), ("vot.y", "2"), ("init.prop", "x=y"), ("time_wait", "5")]))
-            .unwrap();
+        let props = |v: &[(&str, &str)]| {
+            v.iter()
+                .map(|(a, b)| (a.to_string(), b.to_string()))
+                .collect::<Vec<_>>()
+        };
+        apply_properties(
+            &mut p,
+            &props(&[
+                ("trax.x", "1"),
+                ("vot.y", "2"),
+                ("init.prop", "x=y"),
+                ("time_wait", "5"),
+            ]),
+        )
+        .unwrap();
         assert_eq!(p, Params::default());
         apply_properties(&mut p, &props(&[("base", "siamfc")])).unwrap();
         assert_eq!(p.base, crate::tracking::params::Base::Siamfc);
@@ -552,8 +656,14 @@ mod tests {
             apply_properties(&mut p, &props(&[("rotrack.nosuch", "1")])),
             Err(ParamError::UnknownKey { .. })
         ));
-        assert!(matches!(apply_properties(&mut p, &props(&[("base.x", "1")])), Err(ParamError::UnknownKey { .. })));
-        assert!(matches!(apply_properties(&mut p, &props(&[("base", "sideways")])), Err(ParamError::BadValue { .. })));
+        assert!(matches!(
+            apply_properties(&mut p, &props(&[("base.x", "1")])),
+            Err(ParamError::UnknownKey { .. })
+        ));
+        assert!(matches!(
+            apply_properties(&mut p, &props(&[("base", "sideways")])),
+            Err(ParamError::BadValue { .. })
+        ));
     }
 
     #[test]
@@ -562,6 +672,13 @@ mod tests {
         assert_eq!(Outcome::Eof.exit_code(), 0);
         assert_eq!(Outcome::Interrupted("SIGINT").exit_code(), 130);
         assert_eq!(Outcome::Interrupted("SIGTERM").exit_code(), 143);
-        assert_eq!(Outcome::Failed { code: 2, reason: String::new() }.exit_code(), 2);
+        assert_eq!(
+            Outcome::Failed {
+                code: 2,
+                reason: String::new()
+            }
+            .exit_code(),
+            2
+        );
     }
 }

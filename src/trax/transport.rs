@@ -25,7 +25,12 @@ pub enum TransportError {
     #[error(
         "cannot connect to the TraX client at 127.0.0.1:{port} after {attempts} attempts over {waited:?}: {source}"
     )]
-    Connect { port: u16, attempts: u32, waited: Duration, source: std::io::Error },
+    Connect {
+        port: u16,
+        attempts: u32,
+        waited: Duration,
+        source: std::io::Error,
+    },
     #[error(transparent)]
     Io(#[from] std::io::Error),
 }
@@ -39,7 +44,11 @@ pub struct LineReader<R> {
 
 impl<R: AsyncBufRead + Unpin> LineReader<R> {
     pub fn new(inner: R, limit: usize) -> Self {
-        Self { inner, limit, buf: Vec::new() }
+        Self {
+            inner,
+            limit,
+            buf: Vec::new(),
+        }
     }
 
     /// The next line without its `\n` (a `\r` before it is kept; the parser tolerates it).
@@ -49,7 +58,11 @@ impl<R: AsyncBufRead + Unpin> LineReader<R> {
         loop {
             let available = self.inner.fill_buf().await?;
             if available.is_empty() {
-                return Ok(if self.buf.is_empty() { None } else { Some(std::mem::take(&mut self.buf)) });
+                return Ok(if self.buf.is_empty() {
+                    None
+                } else {
+                    Some(std::mem::take(&mut self.buf))
+                });
             }
             let (chunk, done) = match available.iter().position(|&b| b == b'\n') {
                 Some(pos) => (&available[..pos], Some(pos + 1)),
@@ -98,16 +111,25 @@ pub struct RetryPolicy {
 
 impl Default for RetryPolicy {
     fn default() -> Self {
-        Self { interval: Duration::from_millis(200), timeout: Duration::from_secs(30) }
+        Self {
+            interval: Duration::from_millis(200),
+            timeout: Duration::from_secs(30),
+        }
     }
 }
 
 /// The port from `TRAX_SOCKET`, if the variable is set.
 pub fn socket_port_from_env() -> Result<Option<u16>, TransportError> {
     match std::env::var(SOCKET_ENV) {
-        Ok(v) => v.trim().parse::<u16>().map(Some).map_err(|_| TransportError::BadPort(v)),
+        Ok(v) => v
+            .trim()
+            .parse::<u16>()
+            .map(Some)
+            .map_err(|_| TransportError::BadPort(v)),
         Err(std::env::VarError::NotPresent) => Ok(None),
-        Err(std::env::VarError::NotUnicode(v)) => Err(TransportError::BadPort(v.to_string_lossy().into_owned())),
+        Err(std::env::VarError::NotUnicode(v)) => {
+            Err(TransportError::BadPort(v.to_string_lossy().into_owned()))
+        }
     }
 }
 
@@ -126,7 +148,12 @@ pub async fn connect(port: u16, policy: RetryPolicy) -> Result<TcpStream, Transp
             Err(source) => {
                 let waited = start.elapsed();
                 if waited + policy.interval > policy.timeout {
-                    return Err(TransportError::Connect { port, attempts, waited, source });
+                    return Err(TransportError::Connect {
+                        port,
+                        attempts,
+                        waited,
+                        source,
+                    });
                 }
                 tracing::debug!("connect to 127.0.0.1:{port} failed ({source}); retrying");
                 tokio::time::sleep(policy.interval).await;
@@ -153,13 +180,24 @@ mod tests {
     #[tokio::test]
     async fn splits_lines_across_small_buffers() {
         let got = lines(b"abc\r\nde\n\nfinal", 100).await.unwrap();
-        assert_eq!(got, vec![b"abc\r".to_vec(), b"de".to_vec(), b"".to_vec(), b"final".to_vec()]);
+        assert_eq!(
+            got,
+            vec![
+                b"abc\r".to_vec(),
+                b"de".to_vec(),
+                b"".to_vec(),
+                b"final".to_vec()
+            ]
+        );
         assert!(lines(b"", 100).await.unwrap().is_empty());
     }
 
     #[tokio::test]
     async fn refuses_overlong_lines() {
-        assert!(matches!(lines(b"0123456789a\n", 10).await, Err(TransportError::LineTooLong { limit: 10 })));
+        assert!(matches!(
+            lines(b"0123456789a\n", 10).await,
+            Err(TransportError::LineTooLong { limit: 10 })
+        ));
         assert_eq!(lines(b"0123456789\n", 10).await.unwrap().len(), 1);
     }
 
@@ -174,10 +212,23 @@ mod tests {
     #[tokio::test]
     async fn connect_gives_up_after_the_timeout() {
         // Bind then drop a listener to get a port that refuses connections.
-        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-        let policy = RetryPolicy { interval: Duration::from_millis(10), timeout: Duration::from_millis(50) };
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let policy = RetryPolicy {
+            interval: Duration::from_millis(10),
+            timeout: Duration::from_millis(50),
+        };
         let err = connect(port, policy).await.unwrap_err();
-        assert!(matches!(err, TransportError::Connect { port: p, .. } if p == port), "{err}");
-        assert!(err.to_string().contains(&format!("127.0.0.1:{port}")), "{err}");
+        assert!(
+            matches!(err, TransportError::Connect { port: p, .. } if p == port),
+            "{err}"
+        );
+        assert!(
+            err.to_string().contains(&format!("127.0.0.1:{port}")),
+            "{err}"
+        );
     }
 }

@@ -13,7 +13,10 @@ pub fn model_dir() -> Option<PathBuf> {
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models"));
     let dir = resolve_model_dir(Some(&root)).ok()?;
-    if dir.join(rotrack::backbone::network::BACKBONE_FILE).is_file() {
+    if dir
+        .join(rotrack::backbone::network::BACKBONE_FILE)
+        .is_file()
+    {
         Some(dir)
     } else {
         eprintln!(
@@ -56,7 +59,9 @@ pub fn clip(subject: &[(f64, f64)], clipper: &[(f64, f64)]) -> Vec<(f64, f64)> {
     let mut out = subject.to_vec();
     for i in 0..clipper.len() {
         let (a, b) = (clipper[i], clipper[(i + 1) % clipper.len()]);
-        let side = |p: (f64, f64)| ((b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0)) * orient.signum();
+        let side = |p: (f64, f64)| {
+            ((b.0 - a.0) * (p.1 - a.1) - (b.1 - a.1) * (p.0 - a.0)) * orient.signum()
+        };
         let input = std::mem::take(&mut out);
         for j in 0..input.len() {
             let (p, q) = (input[j], input[(j + 1) % input.len()]);

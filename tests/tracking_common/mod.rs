@@ -20,11 +20,13 @@ pub fn clip(subject: &[Point], clip: &[Point]) -> Vec<Point> {
     if clip.len() < 3 {
         return Vec::new();
     }
-    let orient = (clip[1].x - clip[0].x) * (clip[2].y - clip[0].y) - (clip[1].y - clip[0].y) * (clip[2].x - clip[0].x);
+    let orient = (clip[1].x - clip[0].x) * (clip[2].y - clip[0].y)
+        - (clip[1].y - clip[0].y) * (clip[2].x - clip[0].x);
     let mut out = subject.to_vec();
     for k in 0..clip.len() {
         let (a, b) = (clip[k], clip[(k + 1) % clip.len()]);
-        let side = |p: Point| ((b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x)) * orient.signum();
+        let side =
+            |p: Point| ((b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x)) * orient.signum();
         let input = std::mem::take(&mut out);
         for i in 0..input.len() {
             let (p, q) = (input[i], input[(i + 1) % input.len()]);
@@ -50,7 +52,11 @@ pub fn iou_poly(est: &RotatedRect, truth: &[Point]) -> f64 {
     let pe = est.corners();
     let inter = area(&clip(truth, &pe));
     let u = area(&pe) + area(truth) - inter;
-    if u > 0.0 { (inter / u).clamp(0.0, 1.0) } else { 0.0 }
+    if u > 0.0 {
+        (inter / u).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
 }
 
 /// Intersection over union of two rotated rectangles.
