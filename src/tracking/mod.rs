@@ -6,6 +6,7 @@ pub mod colour_model;
 pub mod consistency;
 pub mod nano;
 pub mod params;
+pub mod redetect;
 pub mod sampling;
 pub mod siamese;
 

@@ -213,14 +213,35 @@ fn one() -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LostParams {
-    /// Below this confidence (peak-to-sidelobe ratio) the target counts as lost: the model is frozen.
+    /// Below this confidence the target counts as lost and the model is frozen (CFNet: the
+    /// peak-to-sidelobe ratio; SiamFC: the cosine similarity with the exemplar; 0 = never lost).
     pub threshold: f64,
+    /// SiamFC: while lost, the exemplar also searches a window this many times wider per side
+    /// (same cells, at most twice `window.max_cells`; 1 = no wider search).
+    #[serde(default = "two")]
+    pub search: f64,
+    /// SiamFC: the wide search moves the estimate when its peak's normalised correlation beats the
+    /// estimate's own by more than this.
+    #[serde(default = "margin")]
+    pub margin: f64,
 }
 
 impl Default for LostParams {
     fn default() -> Self {
-        Self { threshold: 4.0 }
+        Self {
+            threshold: 4.0,
+            search: two(),
+            margin: margin(),
+        }
     }
+}
+
+fn two() -> f64 {
+    2.0
+}
+
+fn margin() -> f64 {
+    0.3
 }
 
 /// All tracker parameters.
@@ -308,7 +329,8 @@ fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
 /// `default`: siamfc-dsr plus a Staple-style colour model merged into its response, with a
 /// tighter exemplar (context 0.25: less background in a fixed template drifts less when the
 /// background moves) and a heavier colour share (see the README's preset table for the
-/// measurements behind each value).
+/// measurements behind each value), and a lost state: below a cosine similarity of 0.12 with the
+/// exemplar the models freeze and a window twice as wide is searched.
 fn default_preset() -> Params {
     let mut p = variant(Base::Siamfc, true, true, true);
     p.siamese.context = 0.25;
@@ -317,6 +339,7 @@ fn default_preset() -> Params {
     p.colour.merge = 0.45;
     p.colour.learning_rate = 0.06;
     p.rotation.penalty = 0.9;
+    p.lost.threshold = 0.12;
     p
 }
 

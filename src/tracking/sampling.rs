@@ -77,6 +77,33 @@ impl Sampler {
         }
     }
 
+    /// A sampler with the same cells and a grid about `factor` times larger per side (at most
+    /// `max_cells`), keeping each side's parity so that both grids share their centre cell.
+    pub fn widened(&self, factor: f64, max_cells: usize) -> Self {
+        let side = |n: usize| {
+            let cap = max_cells.max(n);
+            let want = ((n as f64 * factor.max(1.0)).round() as usize).clamp(n, cap);
+            // The smallest 2,3-smooth size of n's parity from `want` up, else the largest below.
+            let ok = |m: usize| m % 2 == n % 2 && smooth_size(m) == m;
+            (want..=cap)
+                .find(|&m| ok(m))
+                .or_else(|| (n..want).rev().find(|&m| ok(m)))
+                .unwrap_or(n)
+        };
+        let (gh, gw) = (side(self.gh), side(self.gw));
+        Self {
+            extractor: self.extractor.boxed_clone(),
+            cell: self.cell,
+            gh,
+            gw,
+            base_scale: self.base_scale,
+            patch: Planar::zeros((3, gh * self.cell, gw * self.cell)),
+            feat: Array3::zeros((self.channels(), gh, gw)),
+            fft: Fft2::new(gh, gw),
+            real: vec![0.0; gh * gw],
+        }
+    }
+
     /// The patch sampled last (`channels × gh·cell × gw·cell`).
     pub fn patch(&self) -> &Planar {
         &self.patch
@@ -224,4 +251,33 @@ pub fn scale_factors(count: usize, step: f64) -> Vec<f64> {
     (0..=2 * half)
         .map(|k| step.powi(k as i32 - half as i32))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::features::{FeatureConfig, HandCrafted};
+
+    #[test]
+    fn a_widened_grid_keeps_the_cells_and_the_centre_cell() {
+        let extractor = HandCrafted::new(&FeatureConfig::default()).unwrap();
+        let base = Sampler::new(Box::new(extractor), 60.0, 30.0, &WindowParams::default());
+        for (factor, cap) in [(2.0, 128), (1.5, 128), (2.0, 40), (1.0, 128)] {
+            let wide = base.widened(factor, cap);
+            assert_eq!(wide.cell_pixels(), base.cell_pixels());
+            for (n, m) in [(base.gh, wide.gh), (base.gw, wide.gw)] {
+                assert_eq!(smooth_size(m), m, "{m} is not 2,3-smooth");
+                assert_eq!(m % 2, n % 2, "{n} -> {m} changes parity");
+                assert!(m >= n && m <= cap.max(n), "{n} -> {m} (cap {cap})");
+                if factor == 1.0 {
+                    assert_eq!(m, n);
+                } else if cap == 128 {
+                    assert!(
+                        m as f64 >= n as f64 * factor - 1.0,
+                        "{n} -> {m} for {factor}"
+                    );
+                }
+            }
+        }
+    }
 }

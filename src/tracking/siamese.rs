@@ -20,10 +20,11 @@ use super::consistency::{
     nearest_angles_into, pick_candidate,
 };
 use super::params::Params;
+use super::redetect::WideSearch;
 use super::sampling::{Sampler, check_frame, clamp_to_frame, scale_factors};
 use super::{Estimate, TrackError, Tracker};
 use crate::features::FeatureExtractor;
-use crate::fourier::{C32, add_cross, find_peak, hann2, psr};
+use crate::fourier::{C32, add_cross, find_peak, hann2};
 use crate::geometry::{Point, RotatedRect, wrap_angle};
 use crate::imaging::Planar;
 
@@ -35,8 +36,12 @@ struct State {
     bank: Vec<f64>,
     /// Per bank angle, per channel: spectrum of the zero-mean, unit-norm, masked exemplar.
     exemplars: Vec<Vec<Vec<C32>>>,
-    /// Per bank angle: spectrum of its exemplar mask (for the local energy of the search features).
+    /// Per bank angle: its exemplar mask on the grid, and the mask's spectrum (for the local
+    /// energy of the search features).
+    mask_grids: Vec<Vec<f32>>,
     masks: Vec<Vec<C32>>,
+    /// The wider search run while lost (`lost.threshold > 0` and `lost.search > 1`).
+    wide: Option<WideSearch>,
     /// Cosine window centred at shift 0, row-major.
     window: Vec<f32>,
     /// Per nearest angle: its scale-fused (or winning-scale) map.
@@ -52,7 +57,7 @@ struct State {
     size: (f64, f64),
     displacement: Option<Displacement>,
     /// Per-frame scratch, sized at initialisation: scale factors, fusion weights, the nearest bank angles (and their sort buffer), per-angle winners, the
-    /// candidate order, candidates and their confidences.
+    /// candidate order and the candidates.
     scales: Vec<f64>,
     weights: Vec<f64>,
     nearest: Vec<usize>,
@@ -60,7 +65,6 @@ struct State {
     per_angle: Vec<(usize, f64)>,
     order: Vec<usize>,
     candidates: Vec<(Point, f64)>,
-    peaks: Vec<f64>,
 }
 
 /// One scale of the search: its sampler (feature extractor, FFT plans) and buffers.
@@ -78,9 +82,11 @@ struct Lane {
     energy: Vec<f32>,
     real: Vec<f32>,
     resp: Vec<C32>,
-    /// Per nearest angle: the normalised, windowed response map and its peak value.
+    /// Per nearest angle: the normalised, windowed response map, its peak value and the peak of
+    /// the normalised correlation alone (a cosine similarity with the exemplar).
     maps: Vec<Vec<f32>>,
     peaks: Vec<f64>,
+    similarity: Vec<f64>,
 }
 
 /// What every lane reads in a frame.
@@ -109,6 +115,7 @@ impl Lane {
             resp: vec![C32::default(); sampler.fft_len()],
             maps: vec![vec![0.0; n]; k],
             peaks: vec![0.0; k],
+            similarity: vec![0.0; k],
             sampler,
             factor,
         }
@@ -137,12 +144,12 @@ impl Lane {
         }
         self.sampler.fft().forward(&self.real, &mut self.power);
         let wi = s.window_influence;
-        for ((&b, map), peak) in s
-            .nearest
-            .iter()
-            .zip(self.maps.iter_mut())
+        let per_angle = self
+            .maps
+            .iter_mut()
             .zip(self.peaks.iter_mut())
-        {
+            .zip(self.similarity.iter_mut());
+        for (&b, ((map, peak), similarity)) in s.nearest.iter().zip(per_angle) {
             for ((r, m), x) in self.resp.iter_mut().zip(&s.masks[b]).zip(&self.power) {
                 *r = m.conj() * *x;
             }
@@ -152,9 +159,13 @@ impl Lane {
                 add_cross(z, x, &mut self.resp);
             }
             self.sampler.response(&mut self.resp, map);
+            let mut best = f32::NEG_INFINITY;
             for ((v, e), w) in map.iter_mut().zip(&self.energy).zip(s.window) {
-                *v = (1.0 - wi) * (*v / e.max(1e-6).sqrt()) + wi * w;
+                let r = *v / e.max(1e-6).sqrt();
+                best = best.max(r);
+                *v = (1.0 - wi) * r + wi * w;
             }
+            *similarity = best as f64;
             *peak = find_peak(map, gh, gw).value as f64;
         }
     }
@@ -278,6 +289,7 @@ impl Tracker for SiamTracker {
         let mut real = vec![0.0f32; n];
         let mut exemplars = Vec::with_capacity(bank.len());
         let mut masks = Vec::with_capacity(bank.len());
+        let mut mask_grids = Vec::with_capacity(bank.len());
         for &beta in &bank {
             let mask_real = exemplar_mask(gh, gw, mw, mh, beta);
             // Sampling at −β shows the target turned by +β in the window's axes.
@@ -315,6 +327,7 @@ impl Tracker for SiamTracker {
             let mut mask = vec![C32::default(); sampler.fft_len()];
             sampler.fft().forward(&mask_real, &mut mask);
             masks.push(mask);
+            mask_grids.push(mask_real);
         }
         // Cosine window rolled so that its maximum sits at shift 0.
         let hann = hann2(gh, gw);
@@ -324,6 +337,9 @@ impl Tracker for SiamTracker {
                 window[i * gw + j] = hann[((i + gh / 2) % gh) * gw + (j + gw / 2) % gw];
             }
         }
+        let wide = (p.lost.threshold > 0.0)
+            .then(|| WideSearch::new(&sampler, p.lost.search, 2 * p.window.max_cells))
+            .flatten();
         let scales = scale_factors(p.scale.count, p.scale.step);
         let (ns, n_bank) = (scales.len(), bank.len());
         let k = p.rotation.nearest.clamp(1, n_bank);
@@ -368,7 +384,9 @@ impl Tracker for SiamTracker {
             colour_map,
             bank,
             exemplars,
+            mask_grids,
             masks,
+            wide,
             window,
             centre,
             base_angle: target.angle,
@@ -382,7 +400,6 @@ impl Tracker for SiamTracker {
             per_angle: Vec::with_capacity(k),
             order: Vec::with_capacity(k),
             candidates: Vec::with_capacity(k),
-            peaks: Vec::with_capacity(k),
             scales,
         });
         Ok(Estimate {
@@ -496,9 +513,8 @@ impl Tracker for SiamTracker {
         // Ties keep the angle order, as a stable sort would.
         order.sort_unstable_by(|a, b| per_angle[*b].1.total_cmp(&per_angle[*a].1).then(a.cmp(b)));
         order.truncate(p.rotation.top.max(1));
-        let (candidates, peaks) = (&mut st.candidates, &mut st.peaks);
+        let candidates = &mut st.candidates;
         candidates.clear();
-        peaks.clear();
         for &t in order.iter() {
             gaussian_weights_into(nearest.len(), t as f64, p.rotation.sigma, &mut st.weights);
             fuse_slices(
@@ -513,7 +529,6 @@ impl Tracker for SiamTracker {
             }
             let map = st.fused.as_slice().unwrap_or(&[]);
             let peak = find_peak(map, gh, gw);
-            let conf = psr(map, gh, gw, &peak, super::cf::psr_exclude(gh, gw));
             let (dy, dx) = peak.shift(gh, gw);
             let s = st.scale * scales[per_angle[t].0];
             let (ox, oy) = st.lanes[mid].sampler.to_frame(dy, dx, st.base_angle, s);
@@ -521,19 +536,44 @@ impl Tracker for SiamTracker {
                 Point::new(st.centre.x + ox, st.centre.y + oy),
                 peak.value as f64,
             ));
-            peaks.push(conf);
         }
         let c = if candidates.len() > 1 {
             pick_candidate(candidates, st.centre)
         } else {
             0
         };
-        let (Some(&t), Some(&(measured, _)), Some(&confidence)) =
-            (order.get(c), candidates.get(c), peaks.get(c))
-        else {
+        let (Some(&t), Some(&(measured, _))) = (order.get(c), candidates.get(c)) else {
             return Err(TrackError::Unavailable("no response".into()));
         };
+        // Confidence: the chosen angle's cosine similarity with the exemplar at its winning scale
+        // (the windowed, colour-merged map keeps a peak on an empty background).
+        let confidence = st.lanes[per_angle[t].0].similarity[t];
         let lost = confidence < p.lost.threshold;
+        let mut measured = measured;
+        if let (true, Some(wide)) = (lost, &mut st.wide) {
+            let b = (0..st.bank.len())
+                .min_by(|a, b| {
+                    let da = wrap_angle(st.bank[*a] - st.angle).abs();
+                    da.total_cmp(&wrap_angle(st.bank[*b] - st.angle).abs())
+                })
+                .unwrap_or(0);
+            wide.load(
+                &mut st.lanes[mid].sampler,
+                b,
+                &st.exemplars[b],
+                &st.mask_grids[b],
+            );
+            if let Some(found) = wide.search(
+                frame,
+                st.centre,
+                st.base_angle,
+                st.scale,
+                measured,
+                p.lost.margin,
+            ) {
+                measured = found;
+            }
+        }
         let centre = match (&mut st.displacement, lost) {
             (Some(d), false) => d.apply(measured),
             (Some(d), true) => {

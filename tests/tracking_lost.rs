@@ -1,0 +1,73 @@
+//! The lost state of the SiamFC base: while the target is absent the tracker reports it lost, and
+//! the wider search finds it again where the normal window cannot reach.
+
+mod tracking_common;
+
+use rotrack::synth::{SynthConfig, generate};
+use rotrack::tracking::{Params, build};
+use tracking_common::iou;
+
+/// Tracks a target that vanishes for six frames and comes back 120 px away (beyond the normal
+/// search window, within the doubled one). Returns the lost flags of the absent frames and the
+/// mean IoU of the four frames after the return.
+fn vanish_and_return(search: f64) -> (Vec<bool>, f64) {
+    let here = SynthConfig {
+        width: 480,
+        height: 240,
+        target_w: 48.0,
+        target_h: 36.0,
+        amplitude_x: 0.0,
+        amplitude_y: 0.0,
+        ..SynthConfig::default()
+    };
+    // Same seed, so the same background and target texture; the target moves 20 px a frame.
+    let there = SynthConfig {
+        velocity_x: 20.0,
+        ..here.clone()
+    };
+    let (a, b) = (generate(&here), generate(&there));
+    assert_eq!(
+        a.background(),
+        b.background(),
+        "both sequences must share their background"
+    );
+    // The default preset with a threshold above the similarity of this background (0.13-0.16).
+    let mut p = Params::preset("default").unwrap();
+    p.set("lost.threshold", "0.2").unwrap();
+    p.set("lost.search", &search.to_string()).unwrap();
+    let mut t = build(&p).unwrap();
+    t.initialize(&a.frame(0), a.truth(0)).unwrap();
+    let lost: Vec<bool> = (1..6)
+        .map(|_| {
+            let est = t.update(a.background()).unwrap();
+            eprintln!("absent: confidence {:.3}", est.confidence);
+            est.lost
+        })
+        .collect();
+    let ious: Vec<f64> = (6..10)
+        .map(|k| {
+            let est = t.update(&b.frame(k)).unwrap();
+            let truth = b.truth(k);
+            eprintln!("frame {k}: estimate {:?} truth {:?}", est.region, truth);
+            iou(&est.region, &truth)
+        })
+        .collect();
+    (lost, ious.iter().sum::<f64>() / ious.len() as f64)
+}
+
+#[test]
+fn an_absent_target_is_lost_and_the_wide_search_finds_it_again() {
+    let (lost, wide) = vanish_and_return(2.0);
+    eprintln!("lost flags {lost:?}, IoU after the return {wide:.3}");
+    assert!(
+        lost.iter().filter(|l| **l).count() >= 3,
+        "absent target not reported lost: {lost:?}"
+    );
+    assert!(wide >= 0.5, "wide search did not re-detect: IoU {wide:.3}");
+    // The same run without the wider search cannot reach the target.
+    let (_, narrow) = vanish_and_return(1.0);
+    assert!(
+        narrow < 0.2,
+        "the normal window reached the target: IoU {narrow:.3}"
+    );
+}
