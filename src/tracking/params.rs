@@ -122,6 +122,10 @@ pub struct ScaleParams {
     pub min: f64,
     /// Largest allowed size relative to the initial one.
     pub max: f64,
+    /// SiamFC: the other scales' features are resampled from the central scale's instead of
+    /// sampled and extracted from the frame (an fDSST-style feature pyramid).
+    #[serde(default)]
+    pub feature_pyramid: bool,
 }
 
 impl Default for ScaleParams {
@@ -135,6 +139,7 @@ impl Default for ScaleParams {
             sigma: 0.4,
             min: 0.2,
             max: 5.0,
+            feature_pyramid: false,
         }
     }
 }
@@ -330,7 +335,8 @@ fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
 /// tighter exemplar (context 0.25: less background in a fixed template drifts less when the
 /// background moves) and a heavier colour share (see the README's preset table for the
 /// measurements behind each value), and a lost state: below a cosine similarity of 0.12 with the
-/// exemplar the models freeze and a window twice as wide is searched.
+/// exemplar the models freeze and a window twice as wide is searched; the scales' features come
+/// from one extraction (`scale.feature_pyramid`), 1.6× faster and as accurate here.
 fn default_preset() -> Params {
     let mut p = variant(Base::Siamfc, true, true, true);
     p.siamese.context = 0.25;
@@ -340,6 +346,7 @@ fn default_preset() -> Params {
     p.colour.learning_rate = 0.06;
     p.rotation.penalty = 0.9;
     p.lost.threshold = 0.12;
+    p.scale.feature_pyramid = true;
     p
 }
 

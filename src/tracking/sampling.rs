@@ -153,6 +153,13 @@ impl Sampler {
         angle: f64,
         scale: f64,
     ) -> &Array3<f32> {
+        self.sample_patch(frame, centre, angle, scale);
+        self.extractor.extract(self.patch.view(), &mut self.feat);
+        &self.feat
+    }
+
+    /// Samples the window's patch (see [`features`](Self::features)).
+    fn sample_patch(&mut self, frame: &Planar, centre: Point, angle: f64, scale: f64) {
         let fc = frame.dim().0;
         if self.patch.dim().0 != fc {
             self.patch = Planar::zeros((fc, self.gh * self.cell, self.gw * self.cell));
@@ -164,7 +171,21 @@ impl Sampler {
             scale: self.base_scale * scale,
         };
         sample_into(frame.view(), &warp, &mut self.patch);
-        self.extractor.extract(self.patch.view(), &mut self.feat);
+    }
+
+    /// [`features`](Self::features), with `beside` run on the sampled patch in parallel with the
+    /// feature extraction (on rayon's current pool).
+    pub fn features_beside(
+        &mut self,
+        frame: &Planar,
+        centre: Point,
+        angle: f64,
+        scale: f64,
+        beside: impl FnOnce(&Planar) + Send,
+    ) -> &Array3<f32> {
+        self.sample_patch(frame, centre, angle, scale);
+        let (extractor, patch, feat) = (&mut self.extractor, &self.patch, &mut self.feat);
+        rayon::join(|| extractor.extract(patch.view(), feat), || beside(patch));
         &self.feat
     }
 

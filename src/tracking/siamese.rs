@@ -87,6 +87,24 @@ struct Lane {
     maps: Vec<Vec<f32>>,
     peaks: Vec<f64>,
     similarity: Vec<f64>,
+    /// Bilinear taps `(from, to, weight of to)` per row and per column that resample the central
+    /// scale's grid to this one's (`scale.feature_pyramid`).
+    row_taps: Vec<(usize, usize, f32)>,
+    col_taps: Vec<(usize, usize, f32)>,
+}
+
+/// Taps that read grid position `i` of an `n`-cell side from position `c + (i − c)·ratio` of the
+/// central grid (`c` the centre cell), clamped to the grid.
+fn taps(n: usize, ratio: f64) -> Vec<(usize, usize, f32)> {
+    let c = (n as f64 - 1.0) / 2.0;
+    let last = n.saturating_sub(1);
+    (0..n)
+        .map(|i| {
+            let y = (c + (i as f64 - c) * ratio).clamp(0.0, last as f64);
+            let y0 = (y.floor() as usize).min(last);
+            ((y0), (y0 + 1).min(last), (y - y0 as f64) as f32)
+        })
+        .collect()
 }
 
 /// What every lane reads in a frame.
@@ -116,14 +134,15 @@ impl Lane {
             maps: vec![vec![0.0; n]; k],
             peaks: vec![0.0; k],
             similarity: vec![0.0; k],
+            row_taps: taps(gh, factor),
+            col_taps: taps(gw, factor),
             sampler,
             factor,
         }
     }
 
-    /// Samples this scale's window, then correlates it with the exemplar of every nearest angle.
-    fn run(&mut self, s: &Search) {
-        let (gh, gw) = (self.sampler.gh, self.sampler.gw);
+    /// Samples this scale's window and extracts its features.
+    fn sample(&mut self, s: &Search) {
         let sampled = self
             .sampler
             .features(s.frame, s.centre, s.angle, s.scale * self.factor);
@@ -132,6 +151,41 @@ impl Lane {
         } else {
             self.feat = sampled.clone();
         }
+    }
+
+    /// [`sample`](Self::sample), with `beside` run on the sampled patch during the extraction.
+    fn sample_beside(&mut self, s: &Search, beside: impl FnOnce(&Planar) + Send) {
+        let sampled =
+            self.sampler
+                .features_beside(s.frame, s.centre, s.angle, s.scale * self.factor, beside);
+        if self.feat.dim() == sampled.dim() {
+            self.feat.assign(sampled);
+        } else {
+            self.feat = sampled.clone();
+        }
+    }
+
+    /// This scale's features resampled (bilinear) from those of the central scale.
+    fn resample(&mut self, central: &Array3<f32>) {
+        let gw = self.col_taps.len();
+        for (mut out, src) in self.feat.outer_iter_mut().zip(central.outer_iter()) {
+            let (Some(out), Some(src)) = (out.as_slice_mut(), src.as_slice()) else {
+                continue;
+            };
+            for (row, &(y0, y1, wy)) in out.chunks_exact_mut(gw).zip(&self.row_taps) {
+                let (a, b) = (&src[y0 * gw..(y0 + 1) * gw], &src[y1 * gw..(y1 + 1) * gw]);
+                for (o, &(x0, x1, wx)) in row.iter_mut().zip(&self.col_taps) {
+                    let top = a[x0] + wx * (a[x1] - a[x0]);
+                    let bottom = b[x0] + wx * (b[x1] - b[x0]);
+                    *o = top + wy * (bottom - top);
+                }
+            }
+        }
+    }
+
+    /// Correlates the features with the exemplar of every nearest angle.
+    fn correlate(&mut self, s: &Search) {
+        let (gh, gw) = (self.sampler.gh, self.sampler.gw);
         centre_channels(&mut self.feat, None);
         self.real.iter_mut().for_each(|v| *v = 0.0);
         for (c, spec) in self.search.iter_mut().enumerate() {
@@ -450,30 +504,60 @@ impl Tracker for SiamTracker {
             return Err(TrackError::Unavailable("no search lane".into()));
         };
         let (colour, colour_map, size) = (&mut st.colour, &mut st.colour_map, st.size);
-        rayon::join(
-            || {
-                centre_lane.run(&search);
-                if let Some(model) = colour {
-                    let s = &centre_lane.sampler;
-                    let k = s.cell() as f64 / s.cell_pixels();
-                    model.respond(
-                        s.patch().view(),
-                        size.0 * k,
-                        size.1 * k,
-                        s.cell(),
-                        gh,
-                        gw,
-                        colour_map,
-                    );
-                }
-            },
-            || {
-                below
-                    .par_iter_mut()
-                    .chain(above.par_iter_mut())
-                    .for_each(|lane| lane.run(&search))
-            },
-        );
+        let (cell, k) = {
+            let s = &centre_lane.sampler;
+            (s.cell(), s.cell() as f64 / s.cell_pixels())
+        };
+        // The colour response on the central window, in the maps' layout.
+        let mut respond = move |patch: &Planar| {
+            if let Some(model) = colour.as_mut() {
+                model.respond(
+                    patch.view(),
+                    size.0 * k,
+                    size.1 * k,
+                    cell,
+                    gh,
+                    gw,
+                    colour_map,
+                );
+            }
+        };
+        if p.scale.feature_pyramid {
+            // One extraction (beside the colour response on its patch), resampled to the other
+            // scales, then every lane correlates.
+            centre_lane.sample_beside(&search, respond);
+            for lane in below.iter_mut().chain(above.iter_mut()) {
+                lane.resample(&centre_lane.feat);
+            }
+            rayon::join(
+                || centre_lane.correlate(&search),
+                || {
+                    below
+                        .par_iter_mut()
+                        .chain(above.par_iter_mut())
+                        .for_each(|lane| lane.correlate(&search))
+                },
+            );
+        } else {
+            // Every lane samples its own window; the colour response follows the central lane
+            // while the other thread runs the extra lane.
+            rayon::join(
+                || {
+                    centre_lane.sample(&search);
+                    centre_lane.correlate(&search);
+                    respond(centre_lane.sampler.patch());
+                },
+                || {
+                    below
+                        .par_iter_mut()
+                        .chain(above.par_iter_mut())
+                        .for_each(|lane| {
+                            lane.sample(&search);
+                            lane.correlate(&search)
+                        })
+                },
+            );
+        }
         // Per nearest angle: the winning scale and its penalised score (scale and angle penalties).
         let per_angle = &mut st.per_angle;
         per_angle.clear();
