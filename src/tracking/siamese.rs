@@ -2,10 +2,12 @@
 //! search features over a scale pyramid, with S, D and the SiamFC variant of R (an exemplar bank
 //! rotated once at initialisation; each frame the nearest angles compete, fused around the best).
 //!
-//! Each scale of the pyramid is a [`Lane`] with its own sampler and buffers; the lanes (the
-//! central one followed by the colour response on its window) run in parallel on rayon's current
-//! pool and the fusion after them is sequential, so the result does not depend on the number of
-//! threads (`RAYON_NUM_THREADS=1` is the single-thread mode).
+//! Each scale of the pyramid is a [`Lane`] with its own sampler and buffers. Either every lane
+//! samples and extracts its own window (the image pyramid of the paper), or the central lane
+//! extracts once and the others resample its feature grid (`scale.feature_pyramid`); the colour
+//! response runs beside the central lane. The lanes run in parallel on rayon's current pool and
+//! the fusion after them is sequential, so the result does not depend on the number of threads
+//! (`RAYON_NUM_THREADS=1` is the single-thread mode).
 //!
 //! With `colour.enabled`, a Staple-style colour model ([`ColourModel`]), learnt on the central
 //! search window every confident frame, is merged into every candidate map: the exemplar is
