@@ -5,6 +5,7 @@ pub mod cf;
 pub mod colour_model;
 pub mod consistency;
 pub mod nano;
+pub mod ncc;
 pub mod params;
 pub mod redetect;
 pub mod sampling;

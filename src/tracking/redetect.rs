@@ -5,6 +5,7 @@
 
 use ndarray::Array3;
 
+use super::ncc::Ncc;
 use super::sampling::Sampler;
 use crate::fourier::{C32, find_peak};
 use crate::geometry::Point;
@@ -17,12 +18,9 @@ pub struct WideSearch {
     loaded: Option<usize>,
     exemplar: Vec<Vec<C32>>,
     mask: Vec<C32>,
-    /// The wide window's centred features and their spectra.
+    /// The wide window's features, their correlation and its map.
     feat: Array3<f32>,
-    search: Vec<Vec<C32>>,
-    power: Vec<C32>,
-    resp: Vec<C32>,
-    energy: Vec<f32>,
+    ncc: Ncc,
     map: Vec<f32>,
     /// Spatial scratch: a wide grid, a normal grid and a normal spectrum.
     wide: Vec<f32>,
@@ -44,10 +42,7 @@ impl WideSearch {
             exemplar: sampler.new_spectra(),
             mask: vec![C32::default(); len],
             feat: Array3::zeros((sampler.channels(), sampler.gh, sampler.gw)),
-            search: sampler.new_spectra(),
-            power: vec![C32::default(); len],
-            resp: vec![C32::default(); len],
-            energy: vec![0.0; n],
+            ncc: Ncc::new(&sampler),
             map: vec![0.0; n],
             wide: vec![0.0; n],
             small: vec![0.0; base.gh * base.gw],
@@ -108,30 +103,13 @@ impl WideSearch {
         } else {
             self.feat = sampled.clone();
         }
-        // Channels centred, their squares summed (the local energy's input), then transformed.
-        self.wide.iter_mut().for_each(|v| *v = 0.0);
-        for (mut chan, spec) in self.feat.outer_iter_mut().zip(self.search.iter_mut()) {
-            let mean = chan.mean().unwrap_or(0.0);
-            chan.mapv_inplace(|v| v - mean);
-            let slice = chan.as_slice().unwrap_or(&[]);
-            for (e, v) in self.wide.iter_mut().zip(slice) {
-                *e += v * v;
-            }
-            self.sampler.fft().forward(slice, spec);
-        }
-        self.sampler.fft().forward(&self.wide, &mut self.power);
-        for ((r, m), x) in self.resp.iter_mut().zip(&self.mask).zip(&self.power) {
-            *r = m.conj() * *x;
-        }
-        self.sampler.fft().inverse(&mut self.resp, &mut self.energy);
-        self.resp.iter_mut().for_each(|v| *v = C32::default());
-        for (z, x) in self.exemplar.iter().zip(&self.search) {
-            crate::fourier::add_cross(z, x, &mut self.resp);
-        }
-        self.sampler.fft().inverse(&mut self.resp, &mut self.map);
-        for (v, e) in self.map.iter_mut().zip(&self.energy) {
-            *v /= e.max(1e-6).sqrt();
-        }
+        self.ncc.load(self.sampler.fft(), &mut self.feat);
+        self.ncc.respond(
+            self.sampler.fft(),
+            &self.exemplar,
+            &self.mask,
+            &mut self.map,
+        );
         let peak = find_peak(&self.map, gh, gw);
         // The normal estimate's cell in the wide map.
         let (ey, ex) =

@@ -21,12 +21,13 @@ use super::consistency::{
     Displacement, DisplacementParams, blend_angle, fuse_slices, gaussian_weights_into,
     nearest_angles_into, pick_candidate,
 };
+use super::ncc::{Ncc, centre_channels};
 use super::params::Params;
 use super::redetect::WideSearch;
 use super::sampling::{Sampler, check_frame, clamp_to_frame, scale_factors};
 use super::{Estimate, TrackError, Tracker};
 use crate::features::FeatureExtractor;
-use crate::fourier::{C32, add_cross, find_peak, hann2};
+use crate::fourier::{C32, find_peak, hann2};
 use crate::geometry::{Point, RotatedRect, wrap_angle};
 use crate::imaging::Planar;
 
@@ -76,14 +77,8 @@ struct Lane {
     factor: f64,
     /// Copy of the search features (centred per channel).
     feat: Array3<f32>,
-    /// Per channel: search spectra.
-    search: Vec<Vec<C32>>,
-    /// Spectrum of the squared search features, summed over channels.
-    power: Vec<C32>,
-    /// Local energy of the search features under one exemplar's mask.
-    energy: Vec<f32>,
-    real: Vec<f32>,
-    resp: Vec<C32>,
+    /// The normalised correlation of the centred features with the exemplars.
+    ncc: Ncc,
     /// Per nearest angle: the normalised, windowed response map, its peak value and the peak of
     /// the normalised correlation alone (a cosine similarity with the exemplar).
     maps: Vec<Vec<f32>>,
@@ -104,7 +99,7 @@ fn taps(n: usize, ratio: f64) -> Vec<(usize, usize, f32)> {
         .map(|i| {
             let y = (c + (i as f64 - c) * ratio).clamp(0.0, last as f64);
             let y0 = (y.floor() as usize).min(last);
-            ((y0), (y0 + 1).min(last), (y - y0 as f64) as f32)
+            (y0, (y0 + 1).min(last), (y - y0 as f64) as f32)
         })
         .collect()
 }
@@ -128,11 +123,7 @@ impl Lane {
         let n = gh * gw;
         Self {
             feat: Array3::zeros((sampler.channels(), gh, gw)),
-            search: sampler.new_spectra(),
-            power: vec![C32::default(); sampler.fft_len()],
-            energy: vec![0.0; n],
-            real: vec![0.0; n],
-            resp: vec![C32::default(); sampler.fft_len()],
+            ncc: Ncc::new(&sampler),
             maps: vec![vec![0.0; n]; k],
             peaks: vec![0.0; k],
             similarity: vec![0.0; k],
@@ -188,17 +179,7 @@ impl Lane {
     /// Correlates the features with the exemplar of every nearest angle.
     fn correlate(&mut self, s: &Search) {
         let (gh, gw) = (self.sampler.gh, self.sampler.gw);
-        centre_channels(&mut self.feat, None);
-        self.real.iter_mut().for_each(|v| *v = 0.0);
-        for (c, spec) in self.search.iter_mut().enumerate() {
-            let chan = self.feat.index_axis(Axis(0), c);
-            let slice = chan.as_slice().unwrap_or(&[]);
-            self.sampler.fft().forward(slice, spec);
-            for (e, v) in self.real.iter_mut().zip(slice) {
-                *e += v * v;
-            }
-        }
-        self.sampler.fft().forward(&self.real, &mut self.power);
+        self.ncc.load(self.sampler.fft(), &mut self.feat);
         let wi = s.window_influence;
         let per_angle = self
             .maps
@@ -206,20 +187,12 @@ impl Lane {
             .zip(self.peaks.iter_mut())
             .zip(self.similarity.iter_mut());
         for (&b, ((map, peak), similarity)) in s.nearest.iter().zip(per_angle) {
-            for ((r, m), x) in self.resp.iter_mut().zip(&s.masks[b]).zip(&self.power) {
-                *r = m.conj() * *x;
-            }
-            self.sampler.fft().inverse(&mut self.resp, &mut self.energy);
-            self.resp.iter_mut().for_each(|v| *v = C32::default());
-            for (z, x) in s.exemplars[b].iter().zip(&self.search) {
-                add_cross(z, x, &mut self.resp);
-            }
-            self.sampler.response(&mut self.resp, map);
+            self.ncc
+                .respond(self.sampler.fft(), &s.exemplars[b], &s.masks[b], map);
             let mut best = f32::NEG_INFINITY;
-            for ((v, e), w) in map.iter_mut().zip(&self.energy).zip(s.window) {
-                let r = *v / e.max(1e-6).sqrt();
-                best = best.max(r);
-                *v = (1.0 - wi) * r + wi * w;
+            for (v, w) in map.iter_mut().zip(s.window) {
+                best = best.max(*v);
+                *v = (1.0 - wi) * *v + wi * w;
             }
             *similarity = best as f64;
             *peak = find_peak(map, gh, gw).value as f64;
@@ -277,22 +250,6 @@ fn exemplar_mask(gh: usize, gw: usize, mw: f64, mh: f64, beta: f64) -> Vec<f32> 
         }
     }
     mask
-}
-
-/// Subtracts each channel's mean (over the whole grid, or under `mask` when given).
-fn centre_channels(feat: &mut ndarray::Array3<f32>, mask: Option<&[f32]>) {
-    for mut chan in feat.axis_iter_mut(Axis(0)) {
-        let mean = match mask {
-            Some(m) => {
-                let (s, n) = chan.iter().zip(m).fold((0f64, 0f64), |(s, n), (v, w)| {
-                    (s + (v * w) as f64, n + *w as f64)
-                });
-                if n > 0.0 { (s / n) as f32 } else { 0.0 }
-            }
-            None => chan.mean().unwrap_or(0.0),
-        };
-        chan.mapv_inplace(|v| v - mean);
-    }
 }
 
 /// The winning bank angle refined between its neighbours by a parabola through their scores
