@@ -1,5 +1,6 @@
 //! Per-stage benchmarks of the per-frame pipeline on generated inputs: JPEG decoding (the `image`
-//! crate's generic path against `imaging::decode`), rotated sampling, features, FFTs and the filter.
+//! crate's generic path against `imaging::decode`), rotated sampling, features, the feature pyramid's
+//! resampling, FFTs and the filter.
 
 use std::hint::black_box;
 use std::io::Cursor;
@@ -14,6 +15,7 @@ use rotrack::imaging::Planar;
 use rotrack::imaging::decode::{from_bytes, to_planar};
 use rotrack::imaging::warp::{Warp, sample_into};
 use rotrack::synth::{SynthConfig, generate};
+use rotrack::tracking::sampling::Resampler;
 
 /// Frame 0 of the synthetic rotating sequence at `w × h` (RGB, values 0..=255).
 fn synth_frame(w: usize, h: usize) -> Planar {
@@ -108,6 +110,12 @@ fn sampling_and_features(c: &mut Criterion) {
     let mut out = ndarray::Array3::zeros((hc.channels(), GRID, GRID));
     g.bench_function("handcrafted_144x144", |b| {
         b.iter(|| hc.extract(black_box(patch.view()), &mut out))
+    });
+    hc.extract(patch.view(), &mut out);
+    let mut resampler = Resampler::new(GRID, GRID, 1.0375);
+    let mut scaled = out.clone();
+    g.bench_function("resample_35x36x36", |b| {
+        b.iter(|| resampler.apply(black_box(&out), &mut scaled))
     });
     g.finish();
 }

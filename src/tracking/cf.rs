@@ -4,12 +4,11 @@
 //!
 //! Each (rotation, scale) sample is a [`Lane`] with its own sampler and buffers; the lanes of a
 //! round run in parallel on rayon's current pool and the best one is picked afterwards in a fixed
-//! order, so the result does not depend on the number of threads. With `scale.feature_pyramid` only
-//! the central scale of each rotation is extracted and the other scales resample its features:
-//! cfnet-dsr then takes 5.16 / 3.76 ms per frame instead of 9.54 / 5.79 ms (1 / 2 threads,
-//! MotorRolling, median tracker time, loaded machine), but lost 0.066 AUC on the 20 dev sequences
-//! (0.544 / 26 failures against 0.610 / 24; cfnet-ds 0.557 / 24 against 0.604 / 23), so the
-//! presets keep sampling every scale.
+//! order, so the result does not depend on the number of threads. The training window is sampled
+//! when the estimate is known and learnt at the start of the next update, beside the extraction of
+//! the search windows (the filter that answers is the same as with immediate training). With
+//! `scale.feature_pyramid` only the central scale of each rotation is extracted and the other
+//! scales resample its features, their responses brought to the energy of the central window.
 
 use ndarray::{Array2, Array3};
 use rayon::prelude::*;
@@ -26,11 +25,14 @@ use crate::imaging::Planar;
 
 /// Everything that depends on the target: buffers are sized once at initialisation.
 struct State {
-    /// One lane per (rotation, scale), rotation-major; the training sample uses the first lane's
-    /// sampler.
+    /// One lane per (rotation, scale), rotation-major.
     lanes: Vec<Lane>,
     window: Vec<f32>,
     filter: CorrelationFilter,
+    /// Samples the training window; with `pending` its patch holds the last frame's sample, which
+    /// is learnt at the start of the next update, beside the search windows' extraction.
+    trainer: Sampler,
+    pending: bool,
     /// Spectra of the training sample.
     spectra: Vec<Vec<C32>>,
     /// Phase factors moving the best sample onto the new centre.
@@ -63,20 +65,19 @@ struct Lane {
     /// Resamples the central scale's features to this lane's scale (`scale.feature_pyramid`).
     resampler: Resampler,
     spectra: Vec<Vec<C32>>,
+    /// Energy of the lane's windowed features (see [`Sampler::transform_features`]).
+    energy: f64,
     resp: Vec<C32>,
     map: Vec<f32>,
     score: f64,
 }
 
-/// What every lane reads in a frame.
+/// Where a frame is searched: each lane turns and scales this window by its own rotation and factor.
 struct Search<'a> {
     frame: &'a Planar,
     centre: Point,
     angle: f64,
     scale: f64,
-    window: &'a [f32],
-    filter: &'a CorrelationFilter,
-    penalty: f64,
 }
 
 impl Lane {
@@ -85,6 +86,7 @@ impl Lane {
             resampler: Resampler::new(sampler.gh, sampler.gw, factor),
             row,
             spectra: sampler.new_spectra(),
+            energy: 0.0,
             resp: vec![C32::default(); sampler.fft_len()],
             map: vec![0.0; sampler.gh * sampler.gw],
             score: f64::NEG_INFINITY,
@@ -101,19 +103,23 @@ impl Lane {
         self.sampler.features(s.frame, s.centre, angle, scale);
     }
 
-    /// Correlates the lane's features (cosine-windowed) with the filter.
-    fn respond(&mut self, s: &Search) {
+    /// Correlates the lane's features, multiplied by `window`, with the filter; off the central
+    /// scale the peak is multiplied by `penalty`.
+    fn respond(&mut self, window: &[f32], filter: &CorrelationFilter, penalty: f64) {
         let (gh, gw) = (self.sampler.gh, self.sampler.gw);
-        self.sampler
-            .transform_features(Some(s.window), &mut self.spectra);
-        s.filter.respond(&self.spectra, &mut self.resp);
+        self.energy = self
+            .sampler
+            .transform_features(Some(window), &mut self.spectra);
+        filter.respond(&self.spectra, &mut self.resp);
         self.sampler.response(&mut self.resp, &mut self.map);
         let peak = find_peak(&self.map, gh, gw).value as f64;
-        self.score = if self.penalised {
-            peak * s.penalty
-        } else {
-            peak
-        };
+        self.score = if self.penalised { peak * penalty } else { peak };
+    }
+
+    /// Multiplies the response (map and score) by `k`.
+    fn rescale(&mut self, k: f64) {
+        self.map.iter_mut().for_each(|v| *v *= k as f32);
+        self.score *= k;
     }
 }
 
@@ -146,7 +152,8 @@ impl CfTracker {
 }
 
 /// Runs the lanes `k` with `pick(k)` (in parallel), then keeps the best penalised peak among them
-/// in lane order, preferring the unrotated sampling on ties.
+/// in lane order, preferring the unrotated sampling on ties. A training sample left by the last
+/// frame is learnt first, beside the extraction of the search windows.
 fn evaluate(
     st: &mut State,
     p: &Params,
@@ -159,46 +166,56 @@ fn evaluate(
         centre: st.centre,
         angle: st.angle,
         scale: st.scale,
-        window: &st.window,
-        filter: &st.filter,
-        penalty: p.scale.penalty,
     };
-    if p.scale.feature_pyramid {
-        // The central scale of each rotation extracts; the other scales resample its features.
-        st.lanes
-            .par_iter_mut()
-            .enumerate()
-            .filter(|(k, lane)| pick(*k) && !lane.penalised)
-            .for_each(|(_, lane)| lane.extract(&search));
-        for (_, lane) in st
-            .lanes
-            .iter()
-            .enumerate()
-            .filter(|(k, l)| pick(*k) && !l.penalised)
-        {
+    // With the feature pyramid only the central scale of each rotation samples the frame.
+    let pyramid = p.scale.feature_pyramid;
+    let samples = |k: usize, lane: &Lane| pick(k) && !(pyramid && lane.penalised);
+    let pending = std::mem::take(&mut st.pending);
+    let (trainer, spectra, filter, window) =
+        (&mut st.trainer, &mut st.spectra, &mut st.filter, &st.window);
+    rayon::join(
+        || {
+            if pending {
+                trainer.extract_patch();
+                trainer.transform_features(Some(window), spectra);
+                filter.train(spectra, p.filter.learning_rate);
+            }
+        },
+        || {
+            st.lanes
+                .par_iter_mut()
+                .enumerate()
+                .filter(|(k, lane)| samples(*k, lane))
+                .for_each(|(_, lane)| lane.extract(&search))
+        },
+    );
+    if pyramid {
+        for (_, lane) in st.lanes.iter().enumerate().filter(|(k, l)| samples(*k, l)) {
             st.central[lane.row].assign(lane.sampler.last_features());
         }
-        let central = &st.central;
-        st.lanes
-            .par_iter_mut()
-            .enumerate()
-            .filter(|(k, _)| pick(*k))
-            .for_each(|(_, lane)| {
-                if lane.penalised {
-                    lane.resampler
-                        .apply(&central[lane.row], lane.sampler.features_mut());
-                }
-                lane.respond(&search)
-            });
-    } else {
-        st.lanes
-            .par_iter_mut()
-            .enumerate()
-            .filter(|(k, _)| pick(*k))
-            .for_each(|(_, lane)| {
-                lane.extract(&search);
-                lane.respond(&search)
-            });
+    }
+    let (central, filter, penalty) = (&st.central, &st.filter, p.scale.penalty);
+    st.lanes
+        .par_iter_mut()
+        .enumerate()
+        .filter(|(k, _)| pick(*k))
+        .for_each(|(_, lane)| {
+            if pyramid && lane.penalised {
+                lane.resampler
+                    .apply(&central[lane.row], lane.sampler.features_mut());
+            }
+            lane.respond(window, filter, penalty)
+        });
+    if pyramid {
+        // Resampling blurs the grid, which lowers a linear filter's response: a resampled scale's
+        // response is brought to the energy of the features it was resampled from.
+        let ns = st.scales.len();
+        for k in 0..st.lanes.len() {
+            let (from, own) = (st.lanes[k - k % ns + ns / 2].energy, st.lanes[k].energy);
+            if pick(k) && st.lanes[k].penalised && own > 0.0 {
+                st.lanes[k].rescale((from / own).sqrt());
+            }
+        }
     }
     for (k, lane) in st.lanes.iter().enumerate().filter(|(k, _)| pick(*k)) {
         if best.is_none_or(|b| lane.score > b.1 || (lane.score == b.1 && lane.rotation == 0.0)) {
@@ -215,10 +232,7 @@ impl Tracker for CfTracker {
         }
         let extractor = match (self.extractor.take(), self.state.take()) {
             (Some(e), _) => e,
-            (None, Some(s)) => match s.lanes.into_iter().next() {
-                Some(lane) => lane.sampler.into_extractor(),
-                None => return Err(TrackError::Unavailable("no feature extractor".into())),
-            },
+            (None, Some(s)) => s.trainer.into_extractor(),
             (None, None) => return Err(TrackError::Unavailable("no feature extractor".into())),
         };
         let p = &self.params;
@@ -246,10 +260,9 @@ impl Tracker for CfTracker {
         let rotations = self.rotations();
         let scales = scale_factors(p.scale.count, p.scale.step);
         let mid = scales.len() / 2;
-        let mut samplers: Vec<Sampler> = (1..rotations.len() * scales.len())
+        let samplers: Vec<Sampler> = (0..rotations.len() * scales.len())
             .map(|_| sampler.duplicate())
             .collect();
-        samplers.insert(0, sampler);
         let pairs = rotations.iter().enumerate().flat_map(|(ri, &r)| {
             scales
                 .iter()
@@ -273,6 +286,8 @@ impl Tracker for CfTracker {
             lanes,
             window,
             filter,
+            trainer: sampler,
+            pending: false,
             ramp: vec![C32::default(); spectra.first().map_or(0, |s| s.len())],
             spectra,
             fused: Array2::zeros((gh, gw)),
@@ -384,15 +399,9 @@ impl Tracker for CfTracker {
                 }
                 st.filter.train(spectra, p.filter.learning_rate);
             } else {
-                st.lanes[0].sampler.spectra(
-                    frame,
-                    st.centre,
-                    st.angle,
-                    st.scale,
-                    Some(&st.window),
-                    &mut st.spectra,
-                );
-                st.filter.train(&st.spectra, p.filter.learning_rate);
+                st.trainer
+                    .sample_patch(frame, st.centre, st.angle, st.scale);
+                st.pending = true;
             }
         }
         let region = RotatedRect::new(

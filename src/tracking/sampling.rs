@@ -154,6 +154,11 @@ impl Sampler {
         scale: f64,
     ) -> &Array3<f32> {
         self.sample_patch(frame, centre, angle, scale);
+        self.extract_patch()
+    }
+
+    /// Extracts the features of the patch sampled last (by [`sample_patch`](Self::sample_patch)).
+    pub fn extract_patch(&mut self) -> &Array3<f32> {
         self.extractor.extract(self.patch.view(), &mut self.feat);
         &self.feat
     }
@@ -170,7 +175,7 @@ impl Sampler {
     }
 
     /// Samples the window's patch (see [`features`](Self::features)).
-    fn sample_patch(&mut self, frame: &Planar, centre: Point, angle: f64, scale: f64) {
+    pub fn sample_patch(&mut self, frame: &Planar, centre: Point, angle: f64, scale: f64) {
         let fc = frame.dim().0;
         if self.patch.dim().0 != fc {
             self.patch = Planar::zeros((fc, self.gh * self.cell, self.gw * self.cell));
@@ -215,9 +220,11 @@ impl Sampler {
         self.transform_features(window, out);
     }
 
-    /// Spectra of the features extracted last, optionally windowed.
-    pub fn transform_features(&mut self, window: Option<&[f32]>, out: &mut [Vec<C32>]) {
+    /// Spectra of the features extracted last, optionally windowed; returns the (windowed)
+    /// features' energy, their sum of squares.
+    pub fn transform_features(&mut self, window: Option<&[f32]>, out: &mut [Vec<C32>]) -> f64 {
         let n = self.gh * self.gw;
+        let mut energy = 0.0;
         for (c, spec) in out.iter_mut().enumerate().take(self.feat.dim().0) {
             let chan = self.feat.index_axis(ndarray::Axis(0), c);
             for (dst, src) in self.real.iter_mut().zip(chan.iter()) {
@@ -228,8 +235,10 @@ impl Sampler {
                     *v *= w;
                 }
             }
+            energy += sum_of_squares(&self.real[..n]);
             self.fft.forward(&self.real, spec);
         }
+        energy
     }
 
     /// Inverse transform of a response spectrum into a real `gh × gw` map (the spectrum is scratch).
@@ -264,6 +273,8 @@ pub struct Resampler {
     /// Taps `(from, to, weight of to)` per row and per column.
     rows: Vec<(usize, usize, f32)>,
     cols: Vec<(usize, usize, f32)>,
+    /// One channel's source rows resampled along the columns (scratch).
+    across: Vec<f32>,
 }
 
 impl Resampler {
@@ -283,26 +294,47 @@ impl Resampler {
         Self {
             rows: taps(gh),
             cols: taps(gw),
+            across: vec![0.0; gh * gw],
         }
     }
 
-    /// Writes every channel of `central` resampled into `out` (same shape).
-    pub fn apply(&self, central: &Array3<f32>, out: &mut Array3<f32>) {
+    /// Writes every channel of `central` resampled into `out` (same shape): each source row is
+    /// resampled along the columns once, then each output row blends two of those rows.
+    pub fn apply(&mut self, central: &Array3<f32>, out: &mut Array3<f32>) {
         let gw = self.cols.len();
         for (mut out, src) in out.outer_iter_mut().zip(central.outer_iter()) {
             let (Some(out), Some(src)) = (out.as_slice_mut(), src.as_slice()) else {
                 continue;
             };
+            for (across, row) in self.across.chunks_exact_mut(gw).zip(src.chunks_exact(gw)) {
+                for (o, &(x0, x1, wx)) in across.iter_mut().zip(&self.cols) {
+                    *o = row[x0] + wx * (row[x1] - row[x0]);
+                }
+            }
             for (row, &(y0, y1, wy)) in out.chunks_exact_mut(gw).zip(&self.rows) {
-                let (a, b) = (&src[y0 * gw..(y0 + 1) * gw], &src[y1 * gw..(y1 + 1) * gw]);
-                for (o, &(x0, x1, wx)) in row.iter_mut().zip(&self.cols) {
-                    let top = a[x0] + wx * (a[x1] - a[x0]);
-                    let bottom = b[x0] + wx * (b[x1] - b[x0]);
-                    *o = top + wy * (bottom - top);
+                let (top, bottom) = (
+                    &self.across[y0 * gw..(y0 + 1) * gw],
+                    &self.across[y1 * gw..(y1 + 1) * gw],
+                );
+                for ((o, &t), &b) in row.iter_mut().zip(top).zip(bottom) {
+                    *o = t + wy * (b - t);
                 }
             }
         }
     }
+}
+
+/// `Σ v²` in eight independent partial sums (so that it vectorises), accumulated in `f64`.
+fn sum_of_squares(v: &[f32]) -> f64 {
+    let mut acc = [0f32; 8];
+    let chunks = v.chunks_exact(8);
+    let tail: f32 = chunks.remainder().iter().map(|x| x * x).sum();
+    for c in chunks {
+        for (a, x) in acc.iter_mut().zip(c) {
+            *a += x * x;
+        }
+    }
+    acc.iter().map(|&a| f64::from(a)).sum::<f64>() + f64::from(tail)
 }
 
 /// Keeps a centre inside the frame.
