@@ -20,7 +20,7 @@
 //! channels in `[0, 0.2357·3 ≈ 0.7071]`, since `Σ_o h_o ≤ 3·√(cell energy)` (Cauchy–Schwarz over
 //! the 9 insensitive sums) and `N_b ≤ 1/√(cell energy)`.
 
-use super::FeatureExtractor;
+use super::{FeatureExtractor, OrientationBins};
 use ndarray::{Array3, ArrayView3};
 use std::f32::consts::PI;
 
@@ -216,6 +216,22 @@ impl Fhog {
 impl FeatureExtractor for Fhog {
     fn channels(&self) -> usize {
         FHOG_CHANNELS
+    }
+
+    /// The 18 contrast-sensitive bins over 360° and the 9 insensitive ones over 180°.
+    fn orientation_bins(&self) -> Vec<OrientationBins> {
+        vec![
+            OrientationBins {
+                first: 0,
+                count: SENSITIVE,
+                period: 2.0 * std::f64::consts::PI,
+            },
+            OrientationBins {
+                first: SENSITIVE,
+                count: INSENSITIVE,
+                period: std::f64::consts::PI,
+            },
+        ]
     }
 
     fn cell_size(&self) -> usize {

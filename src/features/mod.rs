@@ -19,6 +19,20 @@ pub trait FeatureExtractor: Send + CloneExtractor {
     /// Extracts the features of `patch` (shape `(C, H, W)`, values `0..=255`, H and W multiples of
     /// the cell size) into `out`, whose shape must be `(channels, H/cell, W/cell)`.
     fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>);
+    /// The channels that are histograms over orientation, which move between bins when the
+    /// window turns (none by default: such features can only be turned by sampling again).
+    fn orientation_bins(&self) -> Vec<OrientationBins> {
+        Vec::new()
+    }
+}
+
+/// A run of channels that histogram an orientation: `count` bins, from channel `first`, covering
+/// `period` radians (bin `o` centred at `o · period / count`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrientationBins {
+    pub first: usize,
+    pub count: usize,
+    pub period: f64,
 }
 
 /// Copies of an extractor behind a `Box`, for work on another thread; every `Clone` extractor has it.
@@ -177,5 +191,13 @@ impl FeatureExtractor for HandCrafted {
             },
             || cell_channels(cfg, patch, means, cells_out),
         );
+    }
+
+    fn orientation_bins(&self) -> Vec<OrientationBins> {
+        if self.cfg.fhog {
+            self.fhog.orientation_bins()
+        } else {
+            Vec::new()
+        }
     }
 }

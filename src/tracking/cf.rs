@@ -16,7 +16,9 @@ use rayon::prelude::*;
 use super::consistency::{Displacement, DisplacementParams, fuse_slices, gaussian_weights_into};
 use super::params::Params;
 use super::redetect::WideSearch;
-use super::sampling::{Resampler, Sampler, check_frame, clamp_to_frame, scale_factors};
+use super::sampling::{
+    FeatureTurn, Resampler, Sampler, check_frame, clamp_to_frame, scale_factors,
+};
 use super::{Estimate, TrackError, Tracker};
 use crate::features::FeatureExtractor;
 use crate::fourier::{C32, CorrelationFilter, find_peak, gaussian_label, hann2, shift_ramp};
@@ -51,6 +53,8 @@ struct State {
     wide: Option<WideSearch>,
     /// Per rotation: the central scale's features of this frame (`scale.feature_pyramid`).
     central: Vec<Array3<f32>>,
+    /// The unturned rotation's index, the source of turned lanes (`rotation.feature_turn`).
+    zero_row: usize,
 }
 
 /// One search sample: its sampler, spectra, response map and penalised peak.
@@ -64,6 +68,9 @@ struct Lane {
     penalised: bool,
     /// Resamples the central scale's features to this lane's scale (`scale.feature_pyramid`).
     resampler: Resampler,
+    /// Turns the unturned window's features to this lane's rotation and scale
+    /// (`rotation.feature_turn`, turned lanes only).
+    turn: Option<FeatureTurn>,
     spectra: Vec<Vec<C32>>,
     /// Energy of the lane's windowed features (see [`Sampler::transform_features`]).
     energy: f64,
@@ -81,9 +88,18 @@ struct Search<'a> {
 }
 
 impl Lane {
-    fn new(sampler: Sampler, (row, rotation): (usize, f64), factor: f64, penalised: bool) -> Self {
+    fn new(
+        sampler: Sampler,
+        (row, rotation): (usize, f64),
+        factor: f64,
+        penalised: bool,
+        turned: bool,
+    ) -> Self {
+        let bins = sampler.orientation_bins();
         Self {
             resampler: Resampler::new(sampler.gh, sampler.gw, factor),
+            turn: (turned && rotation != 0.0)
+                .then(|| FeatureTurn::new(sampler.gh, sampler.gw, factor, rotation, &bins)),
             row,
             spectra: sampler.new_spectra(),
             energy: 0.0,
@@ -114,6 +130,12 @@ impl Lane {
         self.sampler.response(&mut self.resp, &mut self.map);
         let peak = find_peak(&self.map, gh, gw).value as f64;
         self.score = if self.penalised { peak * penalty } else { peak };
+    }
+
+    /// Whether the lane derives its features from another lane's (feature pyramid or turn)
+    /// instead of sampling the frame.
+    fn derived(&self, pyramid: bool) -> bool {
+        self.turn.is_some() || (pyramid && self.penalised)
     }
 
     /// Multiplies the response (map and score) by `k`.
@@ -167,9 +189,10 @@ fn evaluate(
         angle: st.angle,
         scale: st.scale,
     };
-    // With the feature pyramid only the central scale of each rotation samples the frame.
+    // With the feature pyramid only the central scale of each rotation samples the frame (of the
+    // unturned rotation only, when the others are turned from it).
     let pyramid = p.scale.feature_pyramid;
-    let samples = |k: usize, lane: &Lane| pick(k) && !(pyramid && lane.penalised);
+    let samples = |k: usize, lane: &Lane| pick(k) && !lane.derived(pyramid);
     let pending = std::mem::take(&mut st.pending);
     let (trainer, spectra, filter, window) =
         (&mut st.trainer, &mut st.spectra, &mut st.filter, &st.window);
@@ -194,27 +217,29 @@ fn evaluate(
             st.central[lane.row].assign(lane.sampler.last_features());
         }
     }
-    let (central, filter, penalty) = (&st.central, &st.filter, p.scale.penalty);
+    let (central, filter, penalty, zero) = (&st.central, &st.filter, p.scale.penalty, st.zero_row);
     st.lanes
         .par_iter_mut()
         .enumerate()
         .filter(|(k, _)| pick(*k))
         .for_each(|(_, lane)| {
-            if pyramid && lane.penalised {
+            if let Some(turn) = &mut lane.turn {
+                turn.apply(&central[zero], lane.sampler.features_mut());
+            } else if pyramid && lane.penalised {
                 lane.resampler
                     .apply(&central[lane.row], lane.sampler.features_mut());
             }
             lane.respond(window, filter, penalty)
         });
-    if pyramid {
-        // Resampling blurs the grid, which lowers a linear filter's response: a resampled scale's
-        // response is brought to the energy of the features it was resampled from.
-        let ns = st.scales.len();
-        for k in 0..st.lanes.len() {
-            let (from, own) = (st.lanes[k - k % ns + ns / 2].energy, st.lanes[k].energy);
-            if pick(k) && st.lanes[k].penalised && own > 0.0 {
-                st.lanes[k].rescale((from / own).sqrt());
-            }
+    // Resampling blurs the grid, which lowers a linear filter's response: a derived lane's
+    // response is brought to the energy of the features it was derived from.
+    let ns = st.scales.len();
+    for k in 0..st.lanes.len() {
+        let lane = &st.lanes[k];
+        let from = if lane.turn.is_some() { zero } else { lane.row };
+        let (source, own) = (st.lanes[from * ns + ns / 2].energy, lane.energy);
+        if pick(k) && lane.derived(pyramid) && own > 0.0 {
+            st.lanes[k].rescale((source / own).sqrt());
         }
     }
     for (k, lane) in st.lanes.iter().enumerate().filter(|(k, _)| pick(*k)) {
@@ -258,6 +283,8 @@ impl Tracker for CfTracker {
             .then(|| WideSearch::new(&sampler, p.lost.search, 2 * p.window.max_cells))
             .flatten();
         let rotations = self.rotations();
+        let turned = p.scale.feature_pyramid && p.rotation.feature_turn;
+        let zero_row = rotations.iter().position(|&r| r == 0.0).unwrap_or(0);
         let scales = scale_factors(p.scale.count, p.scale.step);
         let mid = scales.len() / 2;
         let samplers: Vec<Sampler> = (0..rotations.len() * scales.len())
@@ -272,7 +299,7 @@ impl Tracker for CfTracker {
         let lanes = samplers
             .into_iter()
             .zip(pairs)
-            .map(|(s, (r, si, f))| Lane::new(s, r, f, si != mid))
+            .map(|(s, (r, si, f))| Lane::new(s, r, f, si != mid, turned))
             .collect();
         let displacement = p.displacement.enabled.then(|| {
             let mut d = Displacement::new(DisplacementParams {
@@ -298,6 +325,7 @@ impl Tracker for CfTracker {
             displacement,
             weights: Vec::with_capacity(scales.len()),
             central: vec![Array3::zeros((channels, gh, gw)); rotations.len()],
+            zero_row,
             rotations,
             scales,
             wide,

@@ -192,6 +192,11 @@ pub struct RotationParams {
     /// (5 samples a frame instead of 9; the paper evaluates every pair).
     #[serde(default)]
     pub scales_at_best_only: bool,
+    /// CFNet with `scale.feature_pyramid`: the turned windows' features are derived from the
+    /// unturned window's (cells read at the turned positions, orientation bins moved by the
+    /// angle) instead of sampled and extracted, so a frame extracts one search window.
+    #[serde(default)]
+    pub feature_turn: bool,
 }
 
 impl Default for RotationParams {
@@ -206,6 +211,7 @@ impl Default for RotationParams {
             damping: 0.3,
             penalty: 1.0,
             scales_at_best_only: false,
+            feature_turn: false,
         }
     }
 }

@@ -4,7 +4,7 @@
 use ndarray::Array3;
 
 use super::params::WindowParams;
-use crate::features::FeatureExtractor;
+use crate::features::{FeatureExtractor, OrientationBins};
 use crate::fourier::{C32, Fft2, smooth_size};
 use crate::geometry::Point;
 use crate::imaging::Planar;
@@ -122,6 +122,11 @@ impl Sampler {
     /// Gives the feature extractor back (to re-initialise on another target).
     pub fn into_extractor(self) -> Box<dyn FeatureExtractor> {
         self.extractor
+    }
+
+    /// The extractor's orientation histograms (see [`FeatureExtractor::orientation_bins`]).
+    pub fn orientation_bins(&self) -> Vec<OrientationBins> {
+        self.extractor.orientation_bins()
     }
 
     /// Feature channels.
@@ -324,6 +329,97 @@ impl Resampler {
     }
 }
 
+/// The features of a window turned by `angle` and scaled by `ratio`, derived from those of the
+/// unturned window (`rotation.feature_turn`): each cell reads the turned position of the source
+/// grid bilinearly (clamped to it), and orientation histograms move by `angle` (linearly between
+/// neighbouring bins). An approximation: the turned cells blur and the histograms were binned in
+/// the other frame.
+pub struct FeatureTurn {
+    /// Per output cell: the source cell above-left of its position, the offsets to the right and
+    /// lower neighbours (0 at the grid's edge) and the weights of those neighbours.
+    taps: Vec<(usize, usize, usize, f32, f32)>,
+    /// Per orientation histogram: its channels and the source position of its bin 0, in bins.
+    bins: Vec<(OrientationBins, f64)>,
+    /// The turned histogram channels before their bins move (scratch).
+    turned: Vec<f32>,
+}
+
+impl FeatureTurn {
+    /// Taps for a `gh × gw` grid turned by `angle` (radians) at `ratio` times the source scale.
+    pub fn new(gh: usize, gw: usize, ratio: f64, angle: f64, bins: &[OrientationBins]) -> Self {
+        let (cy, cx) = ((gh as f64 - 1.0) / 2.0, (gw as f64 - 1.0) / 2.0);
+        let (s, c) = angle.sin_cos();
+        let (lx, ly) = (gw.saturating_sub(1) as f64, gh.saturating_sub(1) as f64);
+        let mut taps = Vec::with_capacity(gh * gw);
+        for i in 0..gh {
+            for j in 0..gw {
+                let (u, v) = ((j as f64 - cx) * ratio, (i as f64 - cy) * ratio);
+                let x = (cx + c * u - s * v).clamp(0.0, lx);
+                let y = (cy + s * u + c * v).clamp(0.0, ly);
+                let (x0, y0) = (x as usize, y as usize);
+                let dx = usize::from(x0 + 1 < gw);
+                let dy = if y0 + 1 < gh { gw } else { 0 };
+                let (wx, wy) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+                taps.push((y0 * gw + x0, dx, dy, wx, wy));
+            }
+        }
+        let most = bins.iter().map(|b| b.count).max().unwrap_or(0);
+        Self {
+            taps,
+            bins: bins
+                .iter()
+                .map(|b| (*b, angle * b.count as f64 / b.period.max(1e-9)))
+                .collect(),
+            turned: vec![0.0; most * gh * gw],
+        }
+    }
+
+    /// Writes `src` turned into `out` (same shape).
+    pub fn apply(&mut self, src: &Array3<f32>, out: &mut Array3<f32>) {
+        let (ch, gh, gw) = src.dim();
+        let n = gh * gw;
+        let (Some(src), Some(dst)) = (src.as_slice(), out.as_slice_mut()) else {
+            return;
+        };
+        if dst.len() != src.len() || self.taps.len() != n {
+            return;
+        }
+        let turn = |from: &[f32], to: &mut [f32]| {
+            for (o, &(b, dx, dy, wx, wy)) in to.iter_mut().zip(&self.taps) {
+                let top = from[b] + wx * (from[b + dx] - from[b]);
+                let bottom = from[b + dy] + wx * (from[b + dy + dx] - from[b + dy]);
+                *o = top + wy * (bottom - top);
+            }
+        };
+        for c in 0..ch {
+            turn(&src[c * n..(c + 1) * n], &mut dst[c * n..(c + 1) * n]);
+        }
+        for &(group, shift) in &self.bins {
+            let (first, count) = (group.first, group.count);
+            if first + count > ch || count == 0 {
+                continue;
+            }
+            let turned = &mut self.turned[..count * n];
+            turned.copy_from_slice(&dst[first * n..(first + count) * n]);
+            for o in 0..count {
+                let at = o as f64 + shift;
+                let lower = at.floor();
+                let t = (at - lower) as f32;
+                let a = (lower as i64).rem_euclid(count as i64) as usize;
+                let b = (a + 1) % count;
+                let (pa, pb) = (&turned[a * n..(a + 1) * n], &turned[b * n..(b + 1) * n]);
+                for ((d, &x), &y) in dst[(first + o) * n..(first + o + 1) * n]
+                    .iter_mut()
+                    .zip(pa)
+                    .zip(pb)
+                {
+                    *d = x + t * (y - x);
+                }
+            }
+        }
+    }
+}
+
 /// `Σ v²` in eight independent partial sums (so that it vectorises), accumulated in `f64`.
 fn sum_of_squares(v: &[f32]) -> f64 {
     let mut acc = [0f32; 8];
@@ -369,6 +465,66 @@ pub fn scale_factors(count: usize, step: f64) -> Vec<f64> {
 mod tests {
     use super::*;
     use crate::features::{FeatureConfig, HandCrafted};
+
+    fn bins() -> Vec<OrientationBins> {
+        vec![OrientationBins {
+            first: 0,
+            count: 18,
+            period: 2.0 * std::f64::consts::PI,
+        }]
+    }
+
+    #[test]
+    fn an_unturned_unscaled_turn_is_the_identity() {
+        let src = Array3::from_shape_fn((19, 12, 10), |(c, i, j)| (c * 7 + i * 3 + j) as f32);
+        let mut out = Array3::zeros(src.dim());
+        FeatureTurn::new(12, 10, 1.0, 0.0, &bins()).apply(&src, &mut out);
+        assert_eq!(out, src);
+    }
+
+    #[test]
+    fn a_turn_moves_cells_and_orientation_bins() {
+        // One bin width (20°): on a uniform grid, bin o takes what bin o + 1 held; channel 18 is
+        // not a histogram and keeps its value.
+        let src = Array3::from_shape_fn((19, 9, 9), |(c, _, _)| c as f32);
+        let mut out = Array3::zeros(src.dim());
+        FeatureTurn::new(9, 9, 1.0, 20f64.to_radians(), &bins()).apply(&src, &mut out);
+        for c in 0..18 {
+            assert!((out[[c, 4, 4]] - ((c + 1) % 18) as f32).abs() < 1e-4, "bin {c}");
+        }
+        assert!((out[[18, 4, 4]] - 18.0).abs() < 1e-4);
+        // A quarter turn moves a marked cell by a quarter turn about the centre: output cell
+        // (i, j) reads source (cy + (j − cx), cx − (i − cy)) in (row, column).
+        let mut src = Array3::zeros((1, 9, 9));
+        src[[0, 1, 4]] = 1.0;
+        let mut out = Array3::zeros(src.dim());
+        FeatureTurn::new(9, 9, 1.0, std::f64::consts::FRAC_PI_2, &[]).apply(&src, &mut out);
+        let marked: Vec<_> = out.indexed_iter().filter(|(_, v)| **v > 0.5).map(|(i, _)| i).collect();
+        assert_eq!(marked, vec![(0, 4, 1)]);
+    }
+
+    #[test]
+    fn turned_features_approach_those_of_the_turned_window() {
+        use crate::synth::{SynthConfig, generate};
+        let frame = generate(&SynthConfig::rotating()).frame(0);
+        let mut sampler = Sampler::new(
+            Box::new(HandCrafted::new(&FeatureConfig::default()).unwrap()),
+            64.0,
+            40.0,
+            &WindowParams::default(),
+        );
+        let (cx, cy) = (frame.dim().2 as f64 / 2.0, frame.dim().1 as f64 / 2.0);
+        let centre = Point::new(cx, cy);
+        let zeta = 8f64.to_radians();
+        let flat = sampler.features(&frame, centre, 0.0, 1.0).clone();
+        let real = sampler.features(&frame, centre, zeta, 1.0).clone();
+        let mut turned = Array3::zeros(flat.dim());
+        FeatureTurn::new(sampler.gh, sampler.gw, 1.0, zeta, &sampler.orientation_bins())
+            .apply(&flat, &mut turned);
+        let distance = |a: &Array3<f32>| (a - &real).mapv(|v| v * v).sum();
+        let (d_flat, d_turned) = (distance(&flat), distance(&turned));
+        assert!(d_turned < 0.6 * d_flat, "turned {d_turned} vs unturned {d_flat}");
+    }
 
     #[test]
     fn a_widened_grid_keeps_the_cells_and_the_centre_cell() {
