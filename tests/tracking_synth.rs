@@ -74,8 +74,11 @@ struct Score {
 }
 
 fn run(preset: &str, seq: &[(Planar, RotatedRect)]) -> Score {
-    let params = Params::preset(preset).unwrap();
-    let mut tracker = build_with(&params, Box::new(GreyHog { cell: 4 }))
+    run_with(preset, &Params::preset(preset).unwrap(), seq)
+}
+
+fn run_with(preset: &str, params: &Params, seq: &[(Planar, RotatedRect)]) -> Score {
+    let mut tracker = build_with(params, Box::new(GreyHog { cell: 4 }))
         .expect("hand-crafted bases always build");
     tracker.initialize(&seq[0].0, seq[0].1).unwrap();
     let (mut ious, mut angs) = (0.0, 0.0);
@@ -142,8 +145,19 @@ fn scale_change_is_followed() {
     let trough = (0..seq.len())
         .min_by(|a, b| seq[*a].1.w.total_cmp(&seq[*b].1.w))
         .unwrap();
-    for preset in ["cfnet-ds", "cfnet-dsr", "siamfc-ds", "siamfc-dsr"] {
-        let s = run(preset, &seq);
+    // The CFNet presets also with their scales resampled from one extraction (whose responses
+    // must be brought back to the central window's energy, or the scale freezes).
+    let pyramid = |name: &str| {
+        let mut p = Params::preset(name).unwrap();
+        p.scale.feature_pyramid = true;
+        p
+    };
+    let cases = ["cfnet-ds", "cfnet-dsr", "siamfc-ds", "siamfc-dsr"]
+        .map(|name| (name.to_string(), Params::preset(name).unwrap()))
+        .into_iter()
+        .chain(["cfnet-ds", "cfnet-dsr"].map(|name| (format!("{name}+pyramid"), pyramid(name))));
+    for (preset, params) in cases {
+        let s = run_with(&preset, &params, &seq);
         assert!(s.iou >= 0.6, "{preset}: mean IoU {}", s.iou);
         for t in [peak, trough, seq.len() - 1] {
             let r = s.size_ratio[t];
@@ -169,6 +183,30 @@ fn default_preset_with_hand_crafted_features_follows_rotation_and_scale() {
         eprintln!("default on {}: mean IoU {mean:.3}", cfg.name);
         assert!(mean >= 0.7, "default on {}: mean IoU {mean}", cfg.name);
     }
+}
+
+#[test]
+fn cfnet_with_turned_features_follows_a_spinning_target() {
+    // One search extraction a frame: the ±ζ windows' FHOG features are turned from the upright
+    // window's (cells and orientation bins) instead of sampled.
+    let seq = sequence(&SynthConfig::rotating());
+    let mut params = Params::preset("cfnet-dsr").unwrap();
+    params.scale.feature_pyramid = true;
+    params.rotation.feature_turn = true;
+    let mut tracker = rotrack::tracking::build(&params).unwrap();
+    tracker.initialize(&seq[0].0, seq[0].1).unwrap();
+    let (mut ious, mut angs) = (0.0, 0.0);
+    for (frame, truth) in &seq[1..] {
+        let e = tracker.update(frame).unwrap();
+        ious += iou(&e.region, truth);
+        let d = wrap_angle(e.region.angle - truth.angle).abs();
+        angs += d.min(std::f64::consts::PI - d).to_degrees();
+    }
+    let n = (seq.len() - 1) as f64;
+    let (iou_mean, ang_mean) = (ious / n, angs / n);
+    eprintln!("cfnet-dsr, turned features: mean IoU {iou_mean:.3}, angle error {ang_mean:.2}°");
+    assert!(iou_mean >= 0.7, "mean IoU {iou_mean}");
+    assert!(ang_mean <= 5.0, "mean angle error {ang_mean}°");
 }
 
 #[test]
