@@ -34,6 +34,10 @@ fn estimates(preset: &str, overrides: &[(&str, &str)], threads: usize) -> Vec<Es
 #[test]
 fn one_and_two_threads_give_identical_estimates() {
     let pyramid: &[(&str, &str)] = &[("scale.feature_pyramid", "true")];
+    let turned: &[(&str, &str)] = &[
+        ("scale.feature_pyramid", "true"),
+        ("rotation.feature_turn", "true"),
+    ];
     for (preset, overrides) in [
         ("default", &[][..]),
         ("siamfc", &[]),
@@ -42,6 +46,7 @@ fn one_and_two_threads_give_identical_estimates() {
         ("cfnet-ds", &[]),
         ("cfnet-dsr", &[]),
         ("cfnet-dsr", pyramid),
+        ("cfnet-dsr", turned),
     ] {
         let single = estimates(preset, overrides, 1);
         let parallel = estimates(preset, overrides, 2);
