@@ -123,7 +123,8 @@ pub struct ScaleParams {
     /// Largest allowed size relative to the initial one.
     pub max: f64,
     /// The other scales' features are resampled from the central scale's (CFNet: at each
-    /// rotation) instead of sampled and extracted from the frame (an fDSST-style feature pyramid).
+    /// rotation, their responses brought to the central window's feature energy) instead of
+    /// sampled and extracted from the frame (an fDSST-style feature pyramid).
     #[serde(default)]
     pub feature_pyramid: bool,
 }
