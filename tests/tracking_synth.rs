@@ -78,8 +78,8 @@ fn run(preset: &str, seq: &[(Planar, RotatedRect)]) -> Score {
 }
 
 fn run_with(preset: &str, params: &Params, seq: &[(Planar, RotatedRect)]) -> Score {
-    let mut tracker = build_with(params, Box::new(GreyHog { cell: 4 }))
-        .expect("hand-crafted bases always build");
+    let mut tracker =
+        build_with(params, Box::new(GreyHog { cell: 4 })).expect("hand-crafted bases always build");
     tracker.initialize(&seq[0].0, seq[0].1).unwrap();
     let (mut ious, mut angs) = (0.0, 0.0);
     let mut size_ratio = vec![1.0];

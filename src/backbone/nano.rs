@@ -557,33 +557,34 @@ impl NanoTracker {
             let angle_penalty = |i: usize| {
                 if rotated(i) { p.rotation.penalty } else { 0.0 }
             };
-            let margins: Vec<f64> = angle_maps
+            let windowed_peaks: Vec<(usize, usize)> = angle_maps
                 .iter()
                 .map(|m| {
                     let (r, c, _) = argmax(m.windowed.view());
-                    m.margin[[r, c]] as f64
+                    (r, c)
                 })
+                .collect();
+            let margins: Vec<f64> = angle_maps
+                .iter()
+                .zip(&windowed_peaks)
+                .map(|(m, &at)| m.margin[at] as f64)
                 .collect();
             // Evidence per bank angle: an exponential moving average (memory
             // `rotation.evidence_decay`, 0: this frame alone) of its margin over the upright
             // template's. The upright entry stays 0.
-            let upright = angle_idx
-                .iter()
-                .position(|&a| t.bank_angles[a].abs() <= 1e-9);
+            let upright = (0..angle_maps.len()).find(|&i| !rotated(i));
             let upright_margin = upright.map_or(0.0, |i| margins[i]);
             // Below `rotation.min_score` (the upright template's probability at its windowed
             // peak) the angle holds and its evidence is left as it was.
             let confident = upright.is_none_or(|i| {
-                let m = &angle_maps[i];
-                let (r, c, _) = argmax(m.windowed.view());
-                m.score[[r, c]] as f64 >= p.rotation.min_score
+                angle_maps[i].score[windowed_peaks[i]] as f64 >= p.rotation.min_score
             });
             let decay = p.rotation.evidence_decay.clamp(0.0, 1.0);
             let mut evidence = vec![0.0; angle_maps.len()];
             for (i, &a) in angle_idx.iter().enumerate() {
                 if !confident {
                     evidence[i] = t.angle_evidence[a];
-                } else if t.bank_angles[a].abs() > 1e-9 {
+                } else if rotated(i) {
                     let d = margins[i] - upright_margin;
                     let d = if d.is_finite() { d } else { 0.0 };
                     let e = decay * t.angle_evidence[a] + (1.0 - decay) * d;

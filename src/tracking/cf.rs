@@ -95,11 +95,12 @@ impl Lane {
         penalised: bool,
         turned: bool,
     ) -> Self {
-        let bins = sampler.orientation_bins();
         Self {
             resampler: Resampler::new(sampler.gh, sampler.gw, factor),
-            turn: (turned && rotation != 0.0)
-                .then(|| FeatureTurn::new(sampler.gh, sampler.gw, factor, rotation, &bins)),
+            turn: (turned && rotation != 0.0).then(|| {
+                let bins = sampler.orientation_bins();
+                FeatureTurn::new(sampler.gh, sampler.gw, factor, rotation, &bins)
+            }),
             row,
             spectra: sampler.new_spectra(),
             energy: 0.0,

@@ -273,7 +273,8 @@ impl Sampler {
 
 /// Bilinear resampling of a feature grid to the grid of another scale (an fDSST-style feature
 /// pyramid, `scale.feature_pyramid`): cell `i` of a side reads position `c + (i − c)·ratio` of the
-/// central grid (`c` the centre cell), clamped to the grid.
+/// central grid (`c` the centre cell), clamped to the grid. The separable, unturned case of
+/// [`FeatureTurn`]'s cell sampling (same values, fewer operations).
 pub struct Resampler {
     /// Taps `(from, to, weight of to)` per row and per column.
     rows: Vec<(usize, usize, f32)>,
@@ -490,7 +491,10 @@ mod tests {
         let mut out = Array3::zeros(src.dim());
         FeatureTurn::new(9, 9, 1.0, 20f64.to_radians(), &bins()).apply(&src, &mut out);
         for c in 0..18 {
-            assert!((out[[c, 4, 4]] - ((c + 1) % 18) as f32).abs() < 1e-4, "bin {c}");
+            assert!(
+                (out[[c, 4, 4]] - ((c + 1) % 18) as f32).abs() < 1e-4,
+                "bin {c}"
+            );
         }
         assert!((out[[18, 4, 4]] - 18.0).abs() < 1e-4);
         // A quarter turn moves a marked cell by a quarter turn about the centre: output cell
@@ -499,7 +503,11 @@ mod tests {
         src[[0, 1, 4]] = 1.0;
         let mut out = Array3::zeros(src.dim());
         FeatureTurn::new(9, 9, 1.0, std::f64::consts::FRAC_PI_2, &[]).apply(&src, &mut out);
-        let marked: Vec<_> = out.indexed_iter().filter(|(_, v)| **v > 0.5).map(|(i, _)| i).collect();
+        let marked: Vec<_> = out
+            .indexed_iter()
+            .filter(|(_, v)| **v > 0.5)
+            .map(|(i, _)| i)
+            .collect();
         assert_eq!(marked, vec![(0, 4, 1)]);
     }
 
@@ -519,11 +527,20 @@ mod tests {
         let flat = sampler.features(&frame, centre, 0.0, 1.0).clone();
         let real = sampler.features(&frame, centre, zeta, 1.0).clone();
         let mut turned = Array3::zeros(flat.dim());
-        FeatureTurn::new(sampler.gh, sampler.gw, 1.0, zeta, &sampler.orientation_bins())
-            .apply(&flat, &mut turned);
+        FeatureTurn::new(
+            sampler.gh,
+            sampler.gw,
+            1.0,
+            zeta,
+            &sampler.orientation_bins(),
+        )
+        .apply(&flat, &mut turned);
         let distance = |a: &Array3<f32>| (a - &real).mapv(|v| v * v).sum();
         let (d_flat, d_turned) = (distance(&flat), distance(&turned));
-        assert!(d_turned < 0.6 * d_flat, "turned {d_turned} vs unturned {d_flat}");
+        assert!(
+            d_turned < 0.6 * d_flat,
+            "turned {d_turned} vs unturned {d_flat}"
+        );
     }
 
     #[test]
