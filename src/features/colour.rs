@@ -8,32 +8,51 @@
 
 use super::FeatureExtractor;
 use ndarray::{Array3, ArrayView3};
+use std::sync::LazyLock;
 
-/// Averages each channel of `patch` over `cell × cell` blocks into `means` (`ch × ncy × ncx`,
-/// channel-major).
-pub(crate) fn cell_means(
-    src: &[f32],
-    ch: usize,
-    h: usize,
-    w: usize,
-    cell: usize,
-    means: &mut Vec<f32>,
-) {
-    let (ncy, ncx) = (h / cell, w / cell);
-    means.clear();
-    means.resize(ch * ncy * ncx, 0.0);
-    let inv = 1.0 / (cell * cell) as f32;
-    for k in 0..ch {
-        let plane = &src[k * h * w..(k + 1) * h * w];
-        let dst = &mut means[k * ncy * ncx..(k + 1) * ncy * ncx];
-        for y in 0..ncy * cell {
-            let row = &plane[y * w..y * w + ncx * cell];
-            let out_row = &mut dst[(y / cell) * ncx..(y / cell + 1) * ncx];
-            for (o, chunk) in out_row.iter_mut().zip(row.chunks_exact(cell)) {
-                *o += chunk.iter().sum::<f32>();
+/// The mean of each channel over `cell × cell` blocks, with its scratch row (reused).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct CellMeans {
+    /// `ch × ncy × ncx`, channel-major.
+    values: Vec<f32>,
+    /// One cell row's column sums.
+    row: Vec<f32>,
+}
+
+impl CellMeans {
+    /// Averages each of the `ch` planes of `src` (`h × w`) over `cell × cell` blocks: a cell row's
+    /// pixel rows are summed first (contiguous adds), then each cell's columns.
+    pub(crate) fn compute(
+        &mut self,
+        src: &[f32],
+        ch: usize,
+        h: usize,
+        w: usize,
+        cell: usize,
+    ) -> &[f32] {
+        let (ncy, ncx) = (h / cell, w / cell);
+        let used = ncx * cell;
+        self.values.clear();
+        self.values.resize(ch * ncy * ncx, 0.0);
+        self.row.resize(used, 0.0);
+        let inv = 1.0 / (cell * cell) as f32;
+        for k in 0..ch {
+            let plane = &src[k * h * w..(k + 1) * h * w];
+            let dst = &mut self.values[k * ncy * ncx..(k + 1) * ncy * ncx];
+            for (cy, out) in dst.chunks_exact_mut(ncx).enumerate() {
+                let row = &mut self.row[..];
+                row.fill(0.0);
+                for y in cy * cell..(cy + 1) * cell {
+                    for (r, &v) in row.iter_mut().zip(&plane[y * w..y * w + used]) {
+                        *r += v;
+                    }
+                }
+                for (o, chunk) in out.iter_mut().zip(row.chunks_exact(cell)) {
+                    *o = chunk.iter().sum::<f32>() * inv;
+                }
             }
         }
-        dst.iter_mut().for_each(|v| *v *= inv);
+        &self.values
     }
 }
 
@@ -41,7 +60,7 @@ pub(crate) fn cell_means(
 #[derive(Debug, Clone)]
 pub struct Grey {
     cell: usize,
-    means: Vec<f32>,
+    means: CellMeans,
 }
 
 impl Grey {
@@ -49,7 +68,7 @@ impl Grey {
     pub fn new(cell: usize) -> Self {
         Self {
             cell: cell.max(1),
-            means: Vec::new(),
+            means: CellMeans::default(),
         }
     }
 
@@ -63,12 +82,12 @@ impl Grey {
         }
         let patch = patch.as_standard_layout();
         let Some(src) = patch.as_slice() else { return };
-        cell_means(src, ch, h, w, self.cell, &mut self.means);
-        grey_from_means(&self.means, ch, out);
+        let means = self.means.compute(src, ch, h, w, self.cell);
+        grey_from_means(means, ch, out);
     }
 }
 
-/// The grey channel from the cell means of [`cell_means`] (`ch` channels of `out.len()` cells).
+/// The grey channel from the cell means of [`CellMeans`] (`ch` channels of `out.len()` cells).
 pub(crate) fn grey_from_means(m: &[f32], ch: usize, out: &mut [f32]) {
     let n = out.len();
     if ch >= 3 {
@@ -107,7 +126,7 @@ impl FeatureExtractor for Grey {
 #[derive(Debug, Clone)]
 pub struct Lab {
     cell: usize,
-    means: Vec<f32>,
+    means: CellMeans,
 }
 
 impl Lab {
@@ -115,7 +134,7 @@ impl Lab {
     pub fn new(cell: usize) -> Self {
         Self {
             cell: cell.max(1),
-            means: Vec::new(),
+            means: CellMeans::default(),
         }
     }
 
@@ -130,12 +149,12 @@ impl Lab {
         }
         let patch = patch.as_standard_layout();
         let Some(src) = patch.as_slice() else { return };
-        cell_means(src, ch, h, w, self.cell, &mut self.means);
-        lab_from_means(&self.means, ch, out);
+        let means = self.means.compute(src, ch, h, w, self.cell);
+        lab_from_means(means, ch, out);
     }
 }
 
-/// The three Lab channels from the cell means of [`cell_means`] (`ch` channels of
+/// The three Lab channels from the cell means of [`CellMeans`] (`ch` channels of
 /// `out.len() / 3` cells).
 pub(crate) fn lab_from_means(m: &[f32], ch: usize, out: &mut [f32]) {
     let n = out.len() / 3;
@@ -173,17 +192,10 @@ impl FeatureExtractor for Lab {
     }
 }
 
-/// sRGB (`0..=255`, D65) to CIE L*a*b*.
+/// sRGB (`0..=255`, D65) to CIE L*a*b* (the transfer curve from a table, the cube root by Newton
+/// steps: within 1e-4 of the exact conversion).
 pub fn srgb_to_lab(rgb: [f32; 3]) -> [f32; 3] {
-    let lin = |v: f32| {
-        let c = (v / 255.0).clamp(0.0, 1.0);
-        if c <= 0.04045 {
-            c / 12.92
-        } else {
-            ((c + 0.055) / 1.055).powf(2.4)
-        }
-    };
-    let [r, g, b] = rgb.map(lin);
+    let [r, g, b] = rgb.map(linear);
     // sRGB → XYZ (D65), divided by the D65 white point.
     let x = (0.412_456_4 * r + 0.357_576_1 * g + 0.180_437_5 * b) / 0.950_47;
     let y = 0.212_672_9 * r + 0.715_152_2 * g + 0.072_175 * b;
@@ -191,7 +203,7 @@ pub fn srgb_to_lab(rgb: [f32; 3]) -> [f32; 3] {
     let f = |t: f32| {
         const D: f32 = 6.0 / 29.0;
         if t > D * D * D {
-            t.cbrt()
+            cube_root(t)
         } else {
             t / (3.0 * D * D) + 4.0 / 29.0
         }
@@ -200,9 +212,59 @@ pub fn srgb_to_lab(rgb: [f32; 3]) -> [f32; 3] {
     [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
 }
 
+/// Steps of the sRGB transfer table over `0..=1`.
+const TRANSFER_STEPS: usize = 1024;
+
+/// The sRGB transfer curve of a component in `0..=255` (clamped), interpolated linearly in a
+/// table of [`TRANSFER_STEPS`] steps (error below 1e-6).
+fn linear(v: f32) -> f32 {
+    static TABLE: LazyLock<Vec<f32>> = LazyLock::new(|| {
+        (0..=TRANSFER_STEPS)
+            .map(|i| exact_linear(i as f32 / TRANSFER_STEPS as f32))
+            .collect()
+    });
+    let c = (v / 255.0).clamp(0.0, 1.0) * TRANSFER_STEPS as f32;
+    let i = (c as usize).min(TRANSFER_STEPS - 1);
+    let (a, b) = (TABLE[i], TABLE[i + 1]);
+    a + (c - i as f32) * (b - a)
+}
+
+/// The sRGB transfer curve of `c` in `0..=1`.
+fn exact_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// `t^(1/3)` for `t > 0`: a first guess from the exponent bits, then three Newton steps
+/// (relative error below 1e-6).
+fn cube_root(t: f32) -> f32 {
+    let mut y = f32::from_bits(t.to_bits() / 3 + 709_921_077);
+    for _ in 0..3 {
+        y -= (y * y * y - t) / (3.0 * y * y);
+    }
+    y
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_fast_transfer_curve_and_cube_root_match_the_exact_ones() {
+        for i in 0..=2550 {
+            let v = i as f32 / 10.0;
+            let err = (linear(v) - exact_linear(v / 255.0)).abs();
+            assert!(err < 1e-6, "linear({v}): {err}");
+        }
+        for i in 0..=2000 {
+            let t = 0.008 + i as f32 * 1.1 / 2000.0;
+            let err = (cube_root(t) / t.cbrt() - 1.0).abs();
+            assert!(err < 1e-6, "cube_root({t}): {err}");
+        }
+    }
 
     #[test]
     fn lab_of_reference_colours() {

@@ -38,10 +38,12 @@ const TEXTURE_WEIGHT: f32 = 0.2357;
 pub struct Fhog {
     cell: usize,
     clip: f32,
-    /// Orientation histograms, `[cell_y][cell_x][18]`.
+    /// Orientation histograms, `[18][cell_y][cell_x]`, and one pixel row's, `[18][cell_x]`.
     hist: Vec<f32>,
-    /// Gradient energy per cell.
+    row: Vec<f32>,
+    /// Gradient energy per cell on a grid padded by one cell, and the blocks' inverse norms.
     energy: Vec<f32>,
+    norm: Vec<f32>,
     /// Per column / row: the two cells a pixel contributes to and the weight of the first.
     xtab: Vec<(usize, usize, f32)>,
     ytab: Vec<(usize, usize, f32)>,
@@ -69,7 +71,9 @@ impl Fhog {
             cell: cell.max(1),
             clip,
             hist: Vec::new(),
+            row: Vec::new(),
             energy: Vec::new(),
+            norm: Vec::new(),
             xtab: Vec::new(),
             ytab: Vec::new(),
             gx: Vec::new(),
@@ -103,8 +107,10 @@ impl Fhog {
     /// that they vectorise), then the scatter into the four nearest cells.
     fn histograms(&mut self, src: &[f32], ch: usize, h: usize, w: usize, ncy: usize, ncx: usize) {
         let cell = self.cell;
+        let ncells = ncy * ncx;
         self.hist.clear();
         self.hist.resize(ncy * ncx * SENSITIVE, 0.0);
+        self.row.resize(ncx * SENSITIVE, 0.0);
         fill_table(&mut self.xtab, w, cell, ncx);
         fill_table(&mut self.ytab, h, cell, ncy);
         let plane = h * w;
@@ -144,9 +150,10 @@ impl Fhog {
                 *bin = if b0 >= SENSITIVE as i32 { 0 } else { b0 };
                 (*m0, *m1) = (mag * (1.0 - f), mag * f);
             }
-            // Pass 3: the scatter, bilinear between the four nearest cells.
-            let (cy0, cy1, wy0) = self.ytab[y];
-            let (row0, row1) = (cy0 * ncx * SENSITIVE, cy1 * ncx * SENSITIVE);
+            // Pass 3: the scatter, split between the row's two nearest cell columns, then the
+            // row's histograms split between its two nearest cell rows.
+            let row = &mut self.row[..];
+            row.fill(0.0);
             for x in 0..w {
                 if gm[x] <= 0.0 {
                     continue;
@@ -155,61 +162,104 @@ impl Fhog {
                 let o1 = if o0 + 1 == SENSITIVE { 0 } else { o0 + 1 };
                 let (m0, m1) = (m0s[x], m1s[x]);
                 let (cx0, cx1, wx0) = self.xtab[x];
-                for (row, wy) in [(row0, wy0), (row1, 1.0 - wy0)] {
-                    for (cx, wx) in [(cx0, wx0), (cx1, 1.0 - wx0)] {
-                        let wgt = wy * wx;
-                        let bin = &mut self.hist[row + cx * SENSITIVE..row + (cx + 1) * SENSITIVE];
-                        bin[o0] += wgt * m0;
-                        bin[o1] += wgt * m1;
+                for (cx, wx) in [(cx0, wx0), (cx1, 1.0 - wx0)] {
+                    row[o0 * ncx + cx] += wx * m0;
+                    row[o1 * ncx + cx] += wx * m1;
+                }
+            }
+            let (cy0, cy1, wy0) = self.ytab[y];
+            for (cy, wy) in [(cy0, wy0), (cy1, 1.0 - wy0)] {
+                let planes = self
+                    .hist
+                    .chunks_exact_mut(ncells)
+                    .zip(row.chunks_exact(ncx));
+                for (plane, r) in planes {
+                    let dst = &mut plane[cy * ncx..(cy + 1) * ncx];
+                    for (h, &v) in dst.iter_mut().zip(r) {
+                        *h += wy * v;
                     }
                 }
             }
         }
     }
 
-    /// Steps 3–4: block normalisation, clipping and the 31 output channels.
+    /// Steps 3–4: block normalisation, clipping and the 31 output channels, each a loop over a row
+    /// of cells.
     fn normalise(&mut self, ncy: usize, ncx: usize, out: &mut [f32]) {
         let ncells = ncy * ncx;
-        self.energy.clear();
-        self.energy
-            .extend(self.hist.chunks_exact(SENSITIVE).map(|hc| {
-                (0..INSENSITIVE)
-                    .map(|o| (hc[o] + hc[o + INSENSITIVE]).powi(2))
-                    .sum::<f32>()
-            }));
-        let e = &self.energy;
-        let clip = self.clip;
+        let hist = &self.hist;
+        // Gradient energy per cell, on a grid padded by one replicated cell on every side.
+        let (pw, ph) = (ncx + 2, ncy + 2);
+        let energy = &mut self.energy;
+        energy.clear();
+        energy.resize(ph * pw, 0.0);
         for cy in 0..ncy {
-            let (ym, yp) = (cy.saturating_sub(1), (cy + 1).min(ncy - 1));
-            for cx in 0..ncx {
-                let (xm, xp) = (cx.saturating_sub(1), (cx + 1).min(ncx - 1));
-                let at = |y: usize, x: usize| e[y * ncx + x];
-                let block = |y: usize, x: usize| {
-                    1.0 / (at(cy, cx) + at(cy, x) + at(y, cx) + at(y, x) + EPS).sqrt()
-                };
-                let norms = [block(yp, xp), block(ym, xp), block(yp, xm), block(ym, xm)];
-                let c = cy * ncx + cx;
-                let hc = &self.hist[c * SENSITIVE..(c + 1) * SENSITIVE];
-                let mut texture = [0f32; 4];
-                for (o, &v) in hc.iter().enumerate() {
-                    let mut acc = 0.0;
-                    for (t, n) in texture.iter_mut().zip(norms) {
-                        let clipped = (v * n).min(clip);
-                        acc += clipped;
-                        *t += clipped;
-                    }
-                    out[o * ncells + c] = 0.5 * acc;
-                }
-                for o in 0..INSENSITIVE {
-                    let v = hc[o] + hc[o + INSENSITIVE];
-                    let acc: f32 = norms.iter().map(|n| (v * n).min(clip)).sum();
-                    out[(SENSITIVE + o) * ncells + c] = 0.5 * acc;
-                }
-                for (b, t) in texture.iter().enumerate() {
-                    out[(SENSITIVE + INSENSITIVE + b) * ncells + c] = TEXTURE_WEIGHT * t;
+            let e = &mut energy[(cy + 1) * pw + 1..(cy + 1) * pw + 1 + ncx];
+            for o in 0..INSENSITIVE {
+                let (a, b) = (&hist[o * ncells..], &hist[(o + INSENSITIVE) * ncells..]);
+                let (a, b) = (&a[cy * ncx..(cy + 1) * ncx], &b[cy * ncx..(cy + 1) * ncx]);
+                for ((e, &a), &b) in e.iter_mut().zip(a).zip(b) {
+                    *e += (a + b) * (a + b);
                 }
             }
         }
+        for y in 1..=ncy {
+            energy[y * pw] = energy[y * pw + 1];
+            energy[y * pw + ncx + 1] = energy[y * pw + ncx];
+        }
+        energy.copy_within(pw..2 * pw, 0);
+        energy.copy_within(ncy * pw..(ncy + 1) * pw, (ncy + 1) * pw);
+        // The inverse norm of each 2×2 block of the padded grid, by its top-left cell: a cell at
+        // (cy, cx) lies in the blocks starting at (cy + a, cx + b), a, b ∈ {0, 1}.
+        let nw = ncx + 1;
+        let norm = &mut self.norm;
+        norm.clear();
+        norm.extend((0..=ncy).flat_map(|y| {
+            let (top, bottom) = (
+                &energy[y * pw..(y + 1) * pw],
+                &energy[(y + 1) * pw..(y + 2) * pw],
+            );
+            (0..nw)
+                .map(move |x| 1.0 / (top[x] + top[x + 1] + bottom[x] + bottom[x + 1] + EPS).sqrt())
+        }));
+        let clip = self.clip;
+        let (orient, texture) = out.split_at_mut((SENSITIVE + INSENSITIVE) * ncells);
+        let (sensitive, insensitive) = orient.split_at_mut(SENSITIVE * ncells);
+        for cy in 0..ncy {
+            let cells = cy * ncx..(cy + 1) * ncx;
+            let (up, down) = (
+                &norm[cy * nw..(cy + 1) * nw],
+                &norm[(cy + 1) * nw..(cy + 2) * nw],
+            );
+            // Towards (+x,+y), (+x,−y), (−x,+y), (−x,−y).
+            let n = [&down[1..], &up[1..], &down[..ncx], &up[..ncx]];
+            let clipped = |v: f32, x: usize| n.map(|n| (v * n[x]).min(clip));
+            for o in 0..SENSITIVE {
+                let h = &hist[o * ncells..(o + 1) * ncells][cells.clone()];
+                let dst = &mut sensitive[o * ncells..(o + 1) * ncells][cells.clone()];
+                for (x, (d, &v)) in dst.iter_mut().zip(h).enumerate() {
+                    let c = clipped(v, x);
+                    *d = 0.5 * (c[0] + c[1] + c[2] + c[3]);
+                }
+                for (t, plane) in texture.chunks_exact_mut(ncells).enumerate() {
+                    let dst = &mut plane[cells.clone()];
+                    for (x, (d, &v)) in dst.iter_mut().zip(h).enumerate() {
+                        *d += (v * n[t][x]).min(clip);
+                    }
+                }
+            }
+            for o in 0..INSENSITIVE {
+                let a = &hist[o * ncells..(o + 1) * ncells][cells.clone()];
+                let b = &hist[(o + INSENSITIVE) * ncells..(o + INSENSITIVE + 1) * ncells]
+                    [cells.clone()];
+                let dst = &mut insensitive[o * ncells..(o + 1) * ncells][cells.clone()];
+                for (x, ((d, &a), &b)) in dst.iter_mut().zip(a).zip(b).enumerate() {
+                    let c = clipped(a + b, x);
+                    *d = 0.5 * (c[0] + c[1] + c[2] + c[3]);
+                }
+            }
+        }
+        texture.iter_mut().for_each(|t| *t *= TEXTURE_WEIGHT);
     }
 }
 

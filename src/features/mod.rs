@@ -102,7 +102,7 @@ pub struct HandCrafted {
     cfg: FeatureConfig,
     fhog: fhog::Fhog,
     /// Per-cell channel means, shared by the grey and Lab channels.
-    means: Vec<f32>,
+    means: colour::CellMeans,
 }
 
 impl HandCrafted {
@@ -117,7 +117,7 @@ impl HandCrafted {
         Ok(Self {
             cfg: cfg.clone(),
             fhog: fhog::Fhog::new(cfg.cell),
-            means: Vec::new(),
+            means: colour::CellMeans::default(),
         })
     }
 
@@ -131,7 +131,7 @@ impl HandCrafted {
 fn cell_channels(
     cfg: &FeatureConfig,
     patch: ArrayView3<f32>,
-    means: &mut Vec<f32>,
+    means: &mut colour::CellMeans,
     mut out: &mut [f32],
 ) {
     if !(cfg.grey || cfg.colour) {
@@ -146,7 +146,7 @@ fn cell_channels(
         out.fill(0.0);
         return;
     }
-    colour::cell_means(src, ch, h, w, cell, means);
+    let means = means.compute(src, ch, h, w, cell);
     if cfg.grey {
         let (head, tail) = out.split_at_mut(n);
         colour::grey_from_means(means, ch, head);
