@@ -48,6 +48,7 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
     let (s, c) = warp.angle.sin_cos();
     let (ox, oy) = ((ow as f64 - 1.0) / 2.0, (oh as f64 - 1.0) / 2.0);
     let (maxx, maxy) = ((fw - 1) as f64, (fh - 1) as f64);
+    let fwf = fw as f64;
     // Frame displacement per output column.
     let (dxj, dyj) = (c * warp.scale, s * warp.scale);
     let used = oc.min(ch);
@@ -67,11 +68,12 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
                 let j = (j0 + t) as f64;
                 let x = (x_row + j * dxj).clamp(0.0, maxx);
                 let y = (y_row + j * dyj).clamp(0.0, maxy);
-                let (x0, y0) = (x as usize, y as usize);
-                frac[t] = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+                // Whole pixels stay in f64 (exact below 2^53), which keeps the loop vectorised.
+                let (x0, y0) = (x.floor(), y.floor());
+                frac[t] = ((x - x0) as f32, (y - y0) as f32);
                 // Offsets of the right and lower neighbours (0 on the last column / row: replicate).
-                step[t] = (usize::from(x0 + 1 < fw), if y0 + 1 < fh { fw } else { 0 });
-                base[t] = y0 * fw + x0;
+                step[t] = (usize::from(x0 < maxx), if y0 < maxy { fw } else { 0 });
+                base[t] = (y0 * fwf + x0) as usize;
             }
             let o = i * ow + j0;
             for (p, out) in src
