@@ -155,19 +155,25 @@ impl Lab {
 }
 
 /// The three Lab channels from the cell means of [`CellMeans`] (`ch` channels of
-/// `out.len() / 3` cells).
+/// `out.len() / 3` cells), in passes over the cells: XYZ, the Lab curve (vectorised), then L, a, b.
 pub(crate) fn lab_from_means(m: &[f32], ch: usize, out: &mut [f32]) {
     let n = out.len() / 3;
+    let (l, rest) = out.split_at_mut(n);
+    let (a, b) = rest.split_at_mut(n);
     for c in 0..n {
         let rgb = if ch >= 3 {
             [m[c], m[n + c], m[2 * n + c]]
         } else {
             [m[c]; 3]
         };
-        let [l, a, b] = srgb_to_lab(rgb);
-        out[c] = l / 100.0 - 0.5;
-        out[n + c] = a / 200.0;
-        out[2 * n + c] = b / 200.0;
+        [l[c], a[c], b[c]] = xyz_of_srgb(rgb);
+    }
+    out.iter_mut().for_each(|t| *t = lab_curve(*t));
+    let (l, rest) = out.split_at_mut(n);
+    let (a, b) = rest.split_at_mut(n);
+    for ((l, a), b) in l.iter_mut().zip(a.iter_mut()).zip(b.iter_mut()) {
+        let [ls, as_, bs] = lab_of_curves([*l, *a, *b]);
+        (*l, *a, *b) = (ls / 100.0 - 0.5, as_ / 200.0, bs / 200.0);
     }
 }
 
@@ -195,20 +201,30 @@ impl FeatureExtractor for Lab {
 /// sRGB (`0..=255`, D65) to CIE L*a*b* (the transfer curve from a table, the cube root by Newton
 /// steps: within 1e-4 of the exact conversion).
 pub fn srgb_to_lab(rgb: [f32; 3]) -> [f32; 3] {
+    lab_of_curves(xyz_of_srgb(rgb).map(lab_curve))
+}
+
+/// sRGB (`0..=255`) to CIE XYZ (D65), divided by the D65 white point.
+fn xyz_of_srgb(rgb: [f32; 3]) -> [f32; 3] {
     let [r, g, b] = rgb.map(linear);
-    // sRGB → XYZ (D65), divided by the D65 white point.
-    let x = (0.412_456_4 * r + 0.357_576_1 * g + 0.180_437_5 * b) / 0.950_47;
-    let y = 0.212_672_9 * r + 0.715_152_2 * g + 0.072_175 * b;
-    let z = (0.019_333_9 * r + 0.119_192 * g + 0.950_304_1 * b) / 1.088_83;
-    let f = |t: f32| {
-        const D: f32 = 6.0 / 29.0;
-        if t > D * D * D {
-            cube_root(t)
-        } else {
-            t / (3.0 * D * D) + 4.0 / 29.0
-        }
-    };
-    let (fx, fy, fz) = (f(x), f(y), f(z));
+    [
+        (0.412_456_4 * r + 0.357_576_1 * g + 0.180_437_5 * b) / 0.950_47,
+        0.212_672_9 * r + 0.715_152_2 * g + 0.072_175 * b,
+        (0.019_333_9 * r + 0.119_192 * g + 0.950_304_1 * b) / 1.088_83,
+    ]
+}
+
+/// The Lab curve `f(t)`: the cube root above (6/29)³, linear below (branch-free, so that a loop
+/// over it vectorises).
+fn lab_curve(t: f32) -> f32 {
+    const D: f32 = 6.0 / 29.0;
+    let root = cube_root(t.max(D * D * D));
+    let line = t / (3.0 * D * D) + 4.0 / 29.0;
+    if t > D * D * D { root } else { line }
+}
+
+/// L*, a*, b* from the curves of X, Y, Z.
+fn lab_of_curves([fx, fy, fz]: [f32; 3]) -> [f32; 3] {
     [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
 }
 
