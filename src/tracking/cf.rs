@@ -120,13 +120,17 @@ impl Lane {
         self.sampler.features(s.frame, s.centre, angle, scale);
     }
 
-    /// Correlates the lane's features, multiplied by `window`, with the filter; off the central
-    /// scale the peak is multiplied by `penalty`.
-    fn respond(&mut self, window: &[f32], filter: &CorrelationFilter, penalty: f64) {
-        let (gh, gw) = (self.sampler.gh, self.sampler.gw);
+    /// Transforms the lane's features, multiplied by `window`, keeping their energy.
+    fn transform(&mut self, window: &[f32]) {
         self.energy = self
             .sampler
             .transform_features(Some(window), &mut self.spectra);
+    }
+
+    /// Correlates the transformed features with the filter; off the central scale the peak is
+    /// multiplied by `penalty`.
+    fn respond(&mut self, filter: &CorrelationFilter, penalty: f64) {
+        let (gh, gw) = (self.sampler.gh, self.sampler.gw);
         filter.respond(&self.spectra, &mut self.resp);
         self.sampler.response(&mut self.resp, &mut self.map);
         let peak = find_peak(&self.map, gh, gw).value as f64;
@@ -210,7 +214,10 @@ fn evaluate(
                 .par_iter_mut()
                 .enumerate()
                 .filter(|(k, lane)| samples(*k, lane))
-                .for_each(|(_, lane)| lane.extract(&search))
+                .for_each(|(_, lane)| {
+                    lane.extract(&search);
+                    lane.transform(window);
+                })
         },
     );
     if pyramid {
@@ -226,11 +233,13 @@ fn evaluate(
         .for_each(|(_, lane)| {
             if let Some(turn) = &mut lane.turn {
                 turn.apply(&central[zero], lane.sampler.features_mut());
+                lane.transform(window);
             } else if pyramid && lane.penalised {
                 lane.resampler
                     .apply(&central[lane.row], lane.sampler.features_mut());
+                lane.transform(window);
             }
-            lane.respond(window, filter, penalty)
+            lane.respond(filter, penalty)
         });
     // Resampling blurs the grid, which lowers a linear filter's response: a derived lane's
     // response is brought to the energy of the features it was derived from.
