@@ -92,12 +92,12 @@ impl Fhog {
         let cell = self.cell;
         let (ncy, ncx) = (h / cell, w / cell);
         let ncells = ncy * ncx;
-        out.fill(0.0);
-        if ncells == 0 || ch == 0 || out.len() != FHOG_CHANNELS * ncells {
+        let patch = patch.as_standard_layout();
+        let src = patch.as_slice().unwrap_or(&[]);
+        if ncells == 0 || ch == 0 || out.len() != FHOG_CHANNELS * ncells || src.is_empty() {
+            out.fill(0.0);
             return;
         }
-        let patch = patch.as_standard_layout();
-        let Some(src) = patch.as_slice() else { return };
         self.histograms(src, ch, h, w, ncy, ncx);
         self.normalise(ncy, ncx, out);
     }
@@ -223,7 +223,9 @@ impl Fhog {
                 .map(move |x| 1.0 / (top[x] + top[x + 1] + bottom[x] + bottom[x + 1] + EPS).sqrt())
         }));
         let clip = self.clip;
+        // The orientation channels are written once each; the texture ones accumulate.
         let (orient, texture) = out.split_at_mut((SENSITIVE + INSENSITIVE) * ncells);
+        texture.fill(0.0);
         let (sensitive, insensitive) = orient.split_at_mut(SENSITIVE * ncells);
         for cy in 0..ncy {
             let cells = cy * ncx..(cy + 1) * ncx;
