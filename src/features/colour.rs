@@ -168,9 +168,8 @@ pub(crate) fn lab_from_means(m: &[f32], ch: usize, out: &mut [f32]) {
         };
         [l[c], a[c], b[c]] = xyz_of_srgb(rgb);
     }
-    out.iter_mut().for_each(|t| *t = lab_curve(*t));
-    let (l, rest) = out.split_at_mut(n);
-    let (a, b) = rest.split_at_mut(n);
+    let curves = l.iter_mut().chain(a.iter_mut()).chain(b.iter_mut());
+    curves.for_each(|t| *t = lab_curve(*t));
     for ((l, a), b) in l.iter_mut().zip(a.iter_mut()).zip(b.iter_mut()) {
         let [ls, as_, bs] = lab_of_curves([*l, *a, *b]);
         (*l, *a, *b) = (ls / 100.0 - 0.5, as_ / 200.0, bs / 200.0);

@@ -188,6 +188,8 @@ impl Fhog {
     fn normalise(&mut self, ncy: usize, ncx: usize, out: &mut [f32]) {
         let ncells = ncy * ncx;
         let hist = &self.hist;
+        // Where channel `o`'s row `cy` of cells lies in `hist` (and in `out`).
+        let cells = |o: usize, cy: usize| o * ncells + cy * ncx..o * ncells + (cy + 1) * ncx;
         // Gradient energy per cell, on a grid padded by one replicated cell on every side.
         let (pw, ph) = (ncx + 2, ncy + 2);
         let energy = &mut self.energy;
@@ -196,8 +198,7 @@ impl Fhog {
         for cy in 0..ncy {
             let e = &mut energy[(cy + 1) * pw + 1..(cy + 1) * pw + 1 + ncx];
             for o in 0..INSENSITIVE {
-                let (a, b) = (&hist[o * ncells..], &hist[(o + INSENSITIVE) * ncells..]);
-                let (a, b) = (&a[cy * ncx..(cy + 1) * ncx], &b[cy * ncx..(cy + 1) * ncx]);
+                let (a, b) = (&hist[cells(o, cy)], &hist[cells(o + INSENSITIVE, cy)]);
                 for ((e, &a), &b) in e.iter_mut().zip(a).zip(b) {
                     *e += (a + b) * (a + b);
                 }
@@ -228,7 +229,6 @@ impl Fhog {
         texture.fill(0.0);
         let (sensitive, insensitive) = orient.split_at_mut(SENSITIVE * ncells);
         for cy in 0..ncy {
-            let cells = cy * ncx..(cy + 1) * ncx;
             let (up, down) = (
                 &norm[cy * nw..(cy + 1) * nw],
                 &norm[(cy + 1) * nw..(cy + 2) * nw],
@@ -236,25 +236,25 @@ impl Fhog {
             // Towards (+x,+y), (+x,−y), (−x,+y), (−x,−y).
             let n = [&down[1..], &up[1..], &down[..ncx], &up[..ncx]];
             let clipped = |v: f32, x: usize| n.map(|n| (v * n[x]).min(clip));
+            let (t01, t23) = texture.split_at_mut(2 * ncells);
+            let (t0, t1) = t01.split_at_mut(ncells);
+            let (t2, t3) = t23.split_at_mut(ncells);
+            let row = cells(0, cy);
+            let mut tex = [t0, t1, t2, t3].map(|t| &mut t[row.clone()]);
             for o in 0..SENSITIVE {
-                let h = &hist[o * ncells..(o + 1) * ncells][cells.clone()];
-                let dst = &mut sensitive[o * ncells..(o + 1) * ncells][cells.clone()];
+                let h = &hist[cells(o, cy)];
+                let dst = &mut sensitive[cells(o, cy)];
                 for (x, (d, &v)) in dst.iter_mut().zip(h).enumerate() {
                     let c = clipped(v, x);
                     *d = 0.5 * (c[0] + c[1] + c[2] + c[3]);
-                }
-                for (t, plane) in texture.chunks_exact_mut(ncells).enumerate() {
-                    let dst = &mut plane[cells.clone()];
-                    for (x, (d, &v)) in dst.iter_mut().zip(h).enumerate() {
-                        *d += (v * n[t][x]).min(clip);
+                    for (t, c) in tex.iter_mut().zip(c) {
+                        t[x] += c;
                     }
                 }
             }
             for o in 0..INSENSITIVE {
-                let a = &hist[o * ncells..(o + 1) * ncells][cells.clone()];
-                let b = &hist[(o + INSENSITIVE) * ncells..(o + INSENSITIVE + 1) * ncells]
-                    [cells.clone()];
-                let dst = &mut insensitive[o * ncells..(o + 1) * ncells][cells.clone()];
+                let (a, b) = (&hist[cells(o, cy)], &hist[cells(o + INSENSITIVE, cy)]);
+                let dst = &mut insensitive[cells(o, cy)];
                 for (x, ((d, &a), &b)) in dst.iter_mut().zip(a).zip(b).enumerate() {
                     let c = clipped(a + b, x);
                     *d = 0.5 * (c[0] + c[1] + c[2] + c[3]);

@@ -233,10 +233,12 @@ fn evaluate(
         .for_each(|(_, lane)| {
             if let Some(turn) = &mut lane.turn {
                 turn.apply(&central[zero], lane.sampler.features_mut());
-                lane.transform(window);
             } else if pyramid && lane.penalised {
                 lane.resampler
                     .apply(&central[lane.row], lane.sampler.features_mut());
+            }
+            // Sampled lanes were transformed in the extraction round.
+            if lane.derived(pyramid) {
                 lane.transform(window);
             }
             lane.respond(filter, penalty)
