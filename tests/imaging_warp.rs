@@ -265,3 +265,41 @@ fn non_contiguous_views_and_odd_inputs_are_handled() {
         assert_eq!(a.slice(s![c, .., ..]), one.slice(s![0, .., ..]));
     }
 }
+
+#[test]
+fn extreme_finite_warps_read_only_frame_pixels() {
+    // Coordinates that overflow to ±∞ (or ∞ − ∞ = NaN) must still read pixels of the frame:
+    // every finite output lies within the frame's range. Frames of one row, one column and one
+    // pixel have no right or lower neighbour to step to.
+    for (h, w) in [(1, 1), (1, 9), (9, 1), (6, 7)] {
+        let f = textured(3, h, w);
+        let (lo, hi) = f
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+        for (cx, scale, angle) in [
+            (1e300, 1e300, 0.7),
+            (-1e300, 1e10, 2.5),
+            (3.0, f64::MAX, -1.2),
+            (f64::MAX, 1.0, 0.0),
+            (-0.49, 1e-300, 3.1),
+        ] {
+            let mut out = Planar::zeros((3, 9, 9));
+            sample_into(
+                f.view(),
+                &Warp {
+                    cx,
+                    cy: -cx,
+                    angle,
+                    scale,
+                },
+                &mut out,
+            );
+            assert!(
+                out.iter()
+                    .filter(|v| v.is_finite())
+                    .all(|&v| (lo..=hi).contains(&v)),
+                "{h}×{w} frame, warp ({cx}, {scale}, {angle})"
+            );
+        }
+    }
+}

@@ -68,12 +68,13 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
                 let j = (j0 + t) as f64;
                 let x = (x_row + j * dxj).clamp(0.0, maxx);
                 let y = (y_row + j * dyj).clamp(0.0, maxy);
-                // Whole pixels stay in f64 (exact below 2^53), which keeps the loop vectorised.
+                // Whole pixels stay in f64 (exact below 2^53), which keeps the loop vectorised;
+                // f64 → i64 is one instruction, f64 → usize is not.
                 let (x0, y0) = (x.floor(), y.floor());
                 frac[t] = ((x - x0) as f32, (y - y0) as f32);
                 // Offsets of the right and lower neighbours (0 on the last column / row: replicate).
                 step[t] = (usize::from(x0 < maxx), if y0 < maxy { fw } else { 0 });
-                base[t] = (y0 * fwf + x0) as usize;
+                base[t] = (y0 * fwf + x0) as i64 as usize;
             }
             let o = i * ow + j0;
             for (p, out) in src
@@ -84,11 +85,21 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
                 for (((d, &b), &(sx, sy)), &(ax, ay)) in
                     out[o..o + n].iter_mut().zip(&base).zip(&step).zip(&frac)
                 {
-                    let (a, bb) = (p[b], p[b + sx]);
-                    let (cc, dd) = (p[b + sy], p[b + sy + sx]);
-                    let top = a + ax * (bb - a);
-                    let bot = cc + ax * (dd - cc);
-                    *d = top + ay * (bot - top);
+                    // SAFETY: `p` holds `fh · fw` values. The clamps put x0 in 0..=fw−1 and y0 in
+                    // 0..=fh−1 (a NaN coordinate gives x0 = y0 = 0 and both steps 0), so
+                    // b = y0·fw + x0 ≤ fh·fw − 1, and a step is non-zero only when its neighbour
+                    // exists: b + sy + sx ≤ fh·fw − 1.
+                    let (a, bb, cc, dd) = unsafe {
+                        (
+                            *p.get_unchecked(b),
+                            *p.get_unchecked(b + sx),
+                            *p.get_unchecked(b + sy),
+                            *p.get_unchecked(b + sy + sx),
+                        )
+                    };
+                    let top = ax.mul_add(bb - a, a);
+                    let bot = ax.mul_add(dd - cc, cc);
+                    *d = ay.mul_add(bot - top, top);
                 }
             }
         }
