@@ -230,17 +230,19 @@ impl Sampler {
     pub fn transform_features(&mut self, window: Option<&[f32]>, out: &mut [Vec<C32>]) -> f64 {
         let n = self.gh * self.gw;
         let mut energy = 0.0;
-        for (c, spec) in out.iter_mut().enumerate().take(self.feat.dim().0) {
-            let chan = self.feat.index_axis(ndarray::Axis(0), c);
-            for (dst, src) in self.real.iter_mut().zip(chan.iter()) {
-                *dst = *src;
-            }
-            if let Some(win) = window {
-                for (v, w) in self.real[..n].iter_mut().zip(win) {
-                    *v *= w;
+        // The features are owned and contiguous: each channel is one slice of `n` values.
+        let feat = self.feat.as_slice_memory_order().unwrap_or(&[]);
+        for (chan, spec) in feat.chunks_exact(n).zip(out.iter_mut()) {
+            let real = &mut self.real[..n];
+            match window {
+                Some(win) => {
+                    for ((v, &x), &w) in real.iter_mut().zip(chan).zip(win) {
+                        *v = x * w;
+                    }
                 }
+                None => real.copy_from_slice(chan),
             }
-            energy += sum_of_squares(&self.real[..n]);
+            energy += sum_of_squares(real);
             self.fft.forward(&self.real, spec);
         }
         energy
