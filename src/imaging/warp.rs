@@ -52,8 +52,8 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
     // Frame displacement per output column.
     let (dxj, dyj) = (c * warp.scale, s * warp.scale);
     let used = oc.min(ch);
-    // Columns go in blocks: their bilinear taps first (shared by every channel), then each
-    // channel's values, written contiguously.
+    // Columns go in blocks: their bilinear taps first, then the values of every channel at
+    // them (the three planes of a colour frame together, reading each tap once).
     let mut base = [0usize; BLOCK];
     let mut step = [(0usize, 0usize); BLOCK];
     let mut frac = [(0f32, 0f32); BLOCK];
@@ -77,29 +77,24 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
                 base[t] = (y0 * fwf + x0) as i64 as usize;
             }
             let o = i * ow + j0;
-            for (p, out) in src
-                .chunks_exact(fplane)
-                .zip(dst.chunks_exact_mut(oplane))
-                .take(used)
-            {
-                for (((d, &b), &(sx, sy)), &(ax, ay)) in
-                    out[o..o + n].iter_mut().zip(&base).zip(&step).zip(&frac)
-                {
-                    // SAFETY: `p` holds `fh · fw` values. The clamps put x0 in 0..=fw−1 and y0 in
-                    // 0..=fh−1 (a NaN coordinate gives x0 = y0 = 0 and both steps 0), so
-                    // b = y0·fw + x0 ≤ fh·fw − 1, and a step is non-zero only when its neighbour
-                    // exists: b + sy + sx ≤ fh·fw − 1.
-                    let (a, bb, cc, dd) = unsafe {
-                        (
-                            *p.get_unchecked(b),
-                            *p.get_unchecked(b + sx),
-                            *p.get_unchecked(b + sy),
-                            *p.get_unchecked(b + sy + sx),
-                        )
-                    };
-                    let top = ax.mul_add(bb - a, a);
-                    let bot = ax.mul_add(dd - cc, cc);
-                    *d = ay.mul_add(bot - top, top);
+            let taps = (&base[..n], &step[..n], &frac[..n]);
+            let mut outs = dst.chunks_exact_mut(oplane).map(|d| &mut d[o..o + n]);
+            // SAFETY: each plane holds `fh · fw` values. The clamps put x0 in 0..=fw−1 and y0
+            // in 0..=fh−1 (a NaN coordinate gives x0 = y0 = 0 and both steps 0), so
+            // b = y0·fw + x0 ≤ fh·fw − 1, and a step is non-zero only when its neighbour
+            // exists: b + sy + sx ≤ fh·fw − 1.
+            unsafe {
+                if used == 3 {
+                    let planes = [0, 1, 2].map(|k| &src[k * fplane..(k + 1) * fplane]);
+                    lerp(
+                        planes,
+                        [(); 3].map(|_| outs.next().unwrap_or_default()),
+                        taps,
+                    );
+                } else {
+                    for (p, out) in src.chunks_exact(fplane).zip(outs).take(used) {
+                        lerp([p], [out], taps);
+                    }
                 }
             }
         }
@@ -109,6 +104,37 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
         let last = &filled[(used - 1) * oplane..];
         for plane in rest.chunks_exact_mut(oplane) {
             plane.copy_from_slice(last);
+        }
+    }
+}
+
+/// Bilinear values of `C` planes of one frame at a block's taps (`base`, `step`, `frac` as in
+/// [`sample_into`]) into one output slice per plane (as many taps as the shortest holds).
+///
+/// # Safety
+/// Every tap `b + sy + sx` (the largest of its four reads) is below every plane's length.
+unsafe fn lerp<const C: usize>(
+    planes: [&[f32]; C],
+    outs: [&mut [f32]; C],
+    (base, step, frac): (&[usize], &[(usize, usize)], &[(f32, f32)]),
+) {
+    let n = outs.iter().map(|o| o.len()).fold(base.len(), usize::min);
+    let mut outs = outs.map(|o| &mut o[..n]);
+    let taps = base[..n].iter().zip(step).zip(frac).enumerate();
+    for (t, ((&b, &(sx, sy)), &(ax, ay))) in taps {
+        for (p, out) in planes.iter().zip(outs.iter_mut()) {
+            // SAFETY: the caller's guarantee.
+            let (a, bb, cc, dd) = unsafe {
+                (
+                    *p.get_unchecked(b),
+                    *p.get_unchecked(b + sx),
+                    *p.get_unchecked(b + sy),
+                    *p.get_unchecked(b + sy + sx),
+                )
+            };
+            let top = ax.mul_add(bb - a, a);
+            let bot = ax.mul_add(dd - cc, cc);
+            out[t] = ay.mul_add(bot - top, top);
         }
     }
 }
