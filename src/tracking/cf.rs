@@ -4,9 +4,10 @@
 //!
 //! Each (rotation, scale) sample is a [`Lane`] with its own sampler and buffers; the lanes of a
 //! round run in parallel on rayon's current pool and the best one is picked afterwards in a fixed
-//! order, so the result does not depend on the number of threads. The training window is sampled
-//! when the estimate is known and learnt at the start of the next update, beside the extraction of
-//! the search windows (the filter that answers is the same as with immediate training). With
+//! order, so the result does not depend on the number of threads. The training sample (the winning
+//! window's features moved onto the new estimate, or with `filter.reuse_search` off a window
+//! sampled there) is learnt at the start of the next update, beside the extraction of the search
+//! windows (the filter that answers is the same as with immediate training). With
 //! `scale.feature_pyramid` only the central scale of each rotation is extracted and the other
 //! scales resample its features, their responses brought to the energy of the central window.
 
@@ -31,13 +32,15 @@ struct State {
     lanes: Vec<Lane>,
     window: Vec<f32>,
     filter: CorrelationFilter,
-    /// Samples the training window; with `pending` its patch holds the last frame's sample, which
-    /// is learnt at the start of the next update, beside the search windows' extraction.
+    /// Samples the training window; `pending` says what it holds of the last frame's training
+    /// sample, which is learnt at the start of the next update, beside the search windows'
+    /// extraction.
     trainer: Sampler,
-    pending: bool,
+    pending: Pending,
     /// Spectra of the training sample.
     spectra: Vec<Vec<C32>>,
-    /// Phase factors moving the best sample onto the new centre.
+    /// Phase factors moving a training sample by the sub-cell rest of its shift
+    /// (`filter.reuse_search`).
     ramp: Vec<C32>,
     fused: Array2<f32>,
     centre: Point,
@@ -55,6 +58,17 @@ struct State {
     central: Vec<Array3<f32>>,
     /// The unturned rotation's index, the source of turned lanes (`rotation.feature_turn`).
     zero_row: usize,
+}
+
+/// What the trainer holds of the last frame's training sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Pending {
+    Nothing,
+    /// The patch sampled at the new estimate.
+    Patch,
+    /// The winning search window's features, moved onto the new centre by whole cells; the
+    /// sub-cell rest `(dy, dx)` is applied to their spectra (`filter.reuse_search`).
+    Features(f64, f64),
 }
 
 /// One search sample: its sampler, spectra, response map and penalised peak.
@@ -198,14 +212,31 @@ fn evaluate(
     // unturned rotation only, when the others are turned from it).
     let pyramid = p.scale.feature_pyramid;
     let samples = |k: usize, lane: &Lane| pick(k) && !lane.derived(pyramid);
-    let pending = std::mem::take(&mut st.pending);
-    let (trainer, spectra, filter, window) =
-        (&mut st.trainer, &mut st.spectra, &mut st.filter, &st.window);
+    let pending = std::mem::replace(&mut st.pending, Pending::Nothing);
+    let (trainer, spectra, filter, window, ramp) = (
+        &mut st.trainer,
+        &mut st.spectra,
+        &mut st.filter,
+        &st.window,
+        &mut st.ramp,
+    );
     rayon::join(
         || {
-            if pending {
+            if pending == Pending::Patch {
                 trainer.extract_patch();
+            }
+            if pending != Pending::Nothing {
                 trainer.transform_features(Some(window), spectra);
+            }
+            if let Pending::Features(dy, dx) = pending {
+                shift_ramp(trainer.gh, trainer.gw, dy, dx, ramp);
+                for spec in spectra.iter_mut() {
+                    for (v, r) in spec.iter_mut().zip(ramp.iter()) {
+                        *v *= r;
+                    }
+                }
+            }
+            if pending != Pending::Nothing {
                 filter.train(spectra, p.filter.learning_rate);
             }
         },
@@ -326,7 +357,7 @@ impl Tracker for CfTracker {
             window,
             filter,
             trainer: sampler,
-            pending: false,
+            pending: Pending::Nothing,
             ramp: vec![C32::default(); spectra.first().map_or(0, |s| s.len())],
             spectra,
             fused: Array2::zeros((gh, gw)),
@@ -430,18 +461,17 @@ impl Tracker for CfTracker {
             let lr = p.scale.learning_rate;
             st.scale = (st.scale * ((1.0 - lr) + lr * scales[si])).clamp(p.scale.min, p.scale.max);
             if p.filter.reuse_search && dy.abs() <= (gh / 8) as f64 && dx.abs() <= (gw / 8) as f64 {
-                shift_ramp(gh, gw, -dy, -dx, &mut st.ramp);
-                let spectra = &mut st.lanes[k].spectra;
-                for spec in spectra.iter_mut() {
-                    for (v, r) in spec.iter_mut().zip(&st.ramp) {
-                        *v *= r;
-                    }
-                }
-                st.filter.train(spectra, p.filter.learning_rate);
+                let (ry, rx) = (dy.round(), dx.round());
+                roll(
+                    st.lanes[k].sampler.last_features(),
+                    (ry as isize, rx as isize),
+                    st.trainer.features_mut(),
+                );
+                st.pending = Pending::Features(ry - dy, rx - dx);
             } else {
                 st.trainer
                     .sample_patch(frame, st.centre, st.angle, st.scale);
-                st.pending = true;
+                st.pending = Pending::Patch;
             }
         }
         let region = RotatedRect::new(
@@ -456,5 +486,48 @@ impl Tracker for CfTracker {
             confidence,
             lost,
         })
+    }
+}
+
+/// `out[c, i, j] = src[c, i + dy, j + dx]`, circularly: the content moves by `(−dy, −dx)` cells.
+fn roll(src: &Array3<f32>, (dy, dx): (isize, isize), out: &mut Array3<f32>) {
+    let (_, h, w) = src.dim();
+    let (Some(src), Some(out)) = (src.as_slice(), out.as_slice_mut()) else {
+        return;
+    };
+    if h == 0 || w == 0 || src.len() != out.len() {
+        return;
+    }
+    let (sy, sx) = (
+        dy.rem_euclid(h as isize) as usize,
+        dx.rem_euclid(w as isize) as usize,
+    );
+    for (src, out) in src.chunks_exact(h * w).zip(out.chunks_exact_mut(h * w)) {
+        for (i, to) in out.chunks_exact_mut(w).enumerate() {
+            let from = &src[(i + sy) % h * w..][..w];
+            to[..w - sx].copy_from_slice(&from[sx..]);
+            to[w - sx..].copy_from_slice(&from[..sx]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn roll_moves_the_content_circularly_by_whole_cells() {
+        let src = Array3::from_shape_fn((2, 5, 7), |(c, i, j)| (100 * c + 10 * i + j) as f32);
+        let mut out = Array3::zeros((2, 5, 7));
+        for (dy, dx) in [(0, 0), (1, 2), (-2, -3), (6, -8), (5, 7)] {
+            roll(&src, (dy, dx), &mut out);
+            for ((c, i, j), v) in out.indexed_iter() {
+                let (y, x) = (
+                    (i as isize + dy).rem_euclid(5),
+                    (j as isize + dx).rem_euclid(7),
+                );
+                assert_eq!(*v, src[[c, y as usize, x as usize]], "shift ({dy}, {dx})");
+            }
+        }
     }
 }

@@ -64,11 +64,17 @@ pub struct FilterParams {
     pub sigma: f64,
     /// Rolling-average learning rate η: `model = (1−η)·model + η·new`.
     pub learning_rate: f64,
-    /// Train on the winning search sample's spectra, shifted in the Fourier domain onto the new
-    /// centre, instead of sampling and extracting the window again (re-samples when the shift is
-    /// more than an eighth of the grid). Off by default: on 9 real sequences it saved little time and
-    /// lost one-pass AUC (0.406 vs 0.468), the shifted sample keeps the cosine window of the old centre.
-    #[serde(default)]
+    /// Train on the winning search window's features instead of sampling and extracting the
+    /// window again: they are moved onto the new centre by whole cells (circularly), windowed,
+    /// transformed, and moved by the sub-cell rest in the Fourier domain (re-samples when the
+    /// shift is more than an eighth of the grid). On by default: it saves one of a frame's ten
+    /// extractions (`cfnet-dsr` tracker time, medians of three interleaved rounds: 1 thread
+    /// 7.29 → 6.49 ms, 2 threads 4.12 → 3.79 ms) at the same accuracy (`rotrack bench DATA --presets cfnet-dsr --mode
+    /// both --set window.cells=C`, C = 33…39, mean AUC / failures 0.609 / 23.3 resampled, 0.608 /
+    /// 23.8 reused; rotated 7 mean IoU 0.651 / 0.655). An earlier form that shifted the
+    /// windowed spectra (keeping the old centre's cosine window) lost AUC: 0.406 vs 0.468 on 9
+    /// sequences.
+    #[serde(default = "yes")]
     pub reuse_search: bool,
 }
 
@@ -78,7 +84,7 @@ impl Default for FilterParams {
             lambda: 1e-3,
             sigma: 0.1,
             learning_rate: 0.015,
-            reuse_search: false,
+            reuse_search: true,
         }
     }
 }
@@ -215,6 +221,10 @@ impl Default for RotationParams {
             feature_turn: false,
         }
     }
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn one() -> f64 {
