@@ -18,6 +18,10 @@ pub struct Warp {
 /// Output columns whose bilinear taps are computed together.
 const BLOCK: usize = 32;
 
+/// A block's bilinear taps: per output column, the index of its top-left frame pixel, the offsets
+/// of its right and lower neighbours, and its fractional position between them.
+type Taps<'a> = (&'a [usize], &'a [(usize, usize)], &'a [(f32, f32)]);
+
 /// Fills `out` (shape `(channels, H, W)`) so that `out[c, i, j]` is `frame[c]` sampled bilinearly at
 /// `(cx, cy) + R(angle) · ((j - (W-1)/2) · scale, (i - (H-1)/2) · scale)`,
 /// replicating the border pixels outside the frame. `out` normally has the frame's channel count;
@@ -116,7 +120,7 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
 unsafe fn lerp<const C: usize>(
     planes: [&[f32]; C],
     outs: [&mut [f32]; C],
-    (base, step, frac): (&[usize], &[(usize, usize)], &[(f32, f32)]),
+    (base, step, frac): Taps,
 ) {
     let n = outs.iter().map(|o| o.len()).fold(base.len(), usize::min);
     let mut outs = outs.map(|o| &mut o[..n]);
