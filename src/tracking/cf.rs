@@ -222,12 +222,13 @@ fn evaluate(
     );
     rayon::join(
         || {
+            if pending == Pending::Nothing {
+                return;
+            }
             if pending == Pending::Patch {
                 trainer.extract_patch();
             }
-            if pending != Pending::Nothing {
-                trainer.transform_features(Some(window), spectra);
-            }
+            trainer.transform_features(Some(window), spectra);
             if let Pending::Features(dy, dx) = pending {
                 shift_ramp(trainer.gh, trainer.gw, dy, dx, ramp);
                 for spec in spectra.iter_mut() {
@@ -236,9 +237,7 @@ fn evaluate(
                     }
                 }
             }
-            if pending != Pending::Nothing {
-                filter.train(spectra, p.filter.learning_rate);
-            }
+            filter.train(spectra, p.filter.learning_rate);
         },
         || {
             st.lanes

@@ -230,8 +230,8 @@ impl Sampler {
     pub fn transform_features(&mut self, window: Option<&[f32]>, out: &mut [Vec<C32>]) -> f64 {
         let n = self.gh * self.gw;
         let mut energy = 0.0;
-        // The features are owned and contiguous: each channel is one slice of `n` values.
-        let feat = self.feat.as_slice_memory_order().unwrap_or(&[]);
+        // The features are owned, in standard layout: each channel is one slice of `n` values.
+        let feat = self.feat.as_slice().unwrap_or(&[]);
         for (chan, spec) in feat.chunks_exact(n).zip(out.iter_mut()) {
             let real = &mut self.real[..n];
             match window {
