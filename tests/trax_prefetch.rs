@@ -151,9 +151,9 @@ async fn frames_below_the_pixel_threshold_start_no_guess() {
     let (dir, region) = sequence(FrameFormat::Jpg);
     let all: Vec<usize> = (1..=10).collect();
     let reqs = v4_requests(dir.path(), &region, &all, FrameFormat::Jpg);
-    // 160×120 = 19,200 pixels: below the default threshold, at the threshold, above it.
+    // 160×120 = 19,200 pixels: the default (every frame), at the threshold, above it.
     for (min_pixels, started) in [
-        (server::DEFAULT_PREFETCH_MIN_PIXELS, 0),
+        (server::DEFAULT_PREFETCH_MIN_PIXELS, 10),
         (19_200, 10),
         (19_201, 0),
     ] {

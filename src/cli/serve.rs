@@ -39,8 +39,8 @@ pub struct ServeArgs {
     /// and the file is unchanged since it was read, so replies are the same either way.
     #[arg(long)]
     pub no_prefetch: bool,
-    /// Guess only after frames of at least this many pixels (smaller frames decode faster than a
-    /// guess pays off).
+    /// Guess only after frames of at least this many pixels (default: every frame; a threshold
+    /// helps where the guess of a small frame costs the trackers more than its decode).
     #[arg(long, default_value_t = server::DEFAULT_PREFETCH_MIN_PIXELS)]
     pub prefetch_min_pixels: usize,
     /// `trax.name` announced in the hello.

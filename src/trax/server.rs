@@ -66,14 +66,16 @@ pub struct Config {
     /// Decode the predicted next frame (consecutive file numbering) while the current one is
     /// tracked; a guess is used only when verified, so results are the same either way.
     pub prefetch: bool,
-    /// Frames with fewer pixels than this start no guess: their decode is cheaper than guessing,
-    /// and a guess competes with the trackers for the cores (harness, same run: +25-30% FPS on
-    /// the 3 dev sequences of 0.23-0.92 megapixels, a few percent slower on 0.08-megapixel ones).
+    /// Frames with fewer pixels than this start no guess (0, the default: every frame). On a
+    /// machine where the guess competes with the trackers for the cores more than it saves, a
+    /// threshold keeps small frames, whose decode is cheap, out of it.
     pub prefetch_min_pixels: usize,
 }
 
-/// Default [`Config::prefetch_min_pixels`]: a 640×360 frame is guessed, a 352×288 one is not.
-pub const DEFAULT_PREFETCH_MIN_PIXELS: usize = 200_000;
+/// Default [`Config::prefetch_min_pixels`]: every frame is guessed (harness, 20 dev sequences,
+/// three alternating runs: 201 / 200 / 232 FPS against 185 / 202 / 180 with the former 200,000,
+/// small frames +12 to +21 %; see `benches/RESULTS.md`).
+pub const DEFAULT_PREFETCH_MIN_PIXELS: usize = 0;
 
 impl Default for Config {
     fn default() -> Self {
