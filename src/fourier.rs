@@ -178,11 +178,36 @@ pub fn gaussian_label(h: usize, w: usize, sigma: f64) -> Vec<f32> {
     out
 }
 
-/// `acc += conj(a) · b` element-wise: one channel of a multi-channel cross-correlation
-/// `r(τ) = Σ_c Σ_n a_c(n) · b_c(n + τ)` in the Fourier domain.
-pub fn add_cross(a: &[Complex32], b: &[Complex32], acc: &mut [Complex32]) {
-    for ((o, x), y) in acc.iter_mut().zip(a).zip(b) {
-        *o += x.conj() * y;
+/// Writes the spectrum `spec` in split layout into `out` (`2 · spec.len()` values: the real parts
+/// of the bins, then their imaginary parts), the layout [`add_cross`] reads.
+pub fn split_into(spec: &[Complex32], out: &mut [f32]) {
+    let (re, im) = out.split_at_mut(spec.len().min(out.len()));
+    for ((r, i), v) in re.iter_mut().zip(im.iter_mut()).zip(spec) {
+        (*r, *i) = (v.re, v.im);
+    }
+}
+
+/// The inverse of [`split_into`]: the bins of a spectrum in split layout (`2 · out.len()` values)
+/// as complex numbers.
+pub fn join_into(split: &[f32], out: &mut [Complex32]) {
+    let (re, im) = split.split_at(out.len().min(split.len()));
+    for ((o, &r), &i) in out.iter_mut().zip(re).zip(im) {
+        *o = Complex32::new(r, i);
+    }
+}
+
+/// `acc += conj(a) · b` element-wise on spectra in split layout (`(re, im)` slices of one
+/// length): one channel of a multi-channel cross-correlation `r(τ) = Σ_c Σ_n a_c(n) · b_c(n + τ)`
+/// in the Fourier domain. The values are those of the complex product, bit for bit
+/// (`re += ar·br + ai·bi`, `im += ar·bi − ai·br`); the split layout lets the loop vectorise
+/// without shuffles.
+pub fn add_cross(a: (&[f32], &[f32]), b: (&[f32], &[f32]), acc: (&mut [f32], &mut [f32])) {
+    let n = acc.0.len().min(acc.1.len());
+    let (ar, ai, br, bi) = (&a.0[..n], &a.1[..n], &b.0[..n], &b.1[..n]);
+    let (or, oi) = (&mut acc.0[..n], &mut acc.1[..n]);
+    for i in 0..n {
+        or[i] += ar[i] * br[i] + ai[i] * bi[i];
+        oi[i] += ar[i] * bi[i] - ai[i] * br[i];
     }
 }
 
@@ -433,13 +458,17 @@ mod tests {
         let b: Vec<Vec<f32>> = (0..ch).map(|c| noise(h * w, 20 + c as u64)).collect();
         let mut f = Fft2::new(h, w);
         let n = f.spectrum_len();
-        let mut acc = vec![C32::default(); n];
+        let (mut re, mut im) = (vec![0.0; n], vec![0.0; n]);
         for c in 0..ch {
             let (mut sa, mut sb) = (vec![C32::default(); n], vec![C32::default(); n]);
             f.forward(&a[c], &mut sa);
             f.forward(&b[c], &mut sb);
-            add_cross(&sa, &sb, &mut acc);
+            let (mut za, mut zb) = (vec![0.0; 2 * n], vec![0.0; 2 * n]);
+            split_into(&sa, &mut za);
+            split_into(&sb, &mut zb);
+            add_cross(za.split_at(n), zb.split_at(n), (&mut re, &mut im));
         }
+        let mut acc: Vec<C32> = re.iter().zip(&im).map(|(&r, &i)| C32::new(r, i)).collect();
         let mut r = vec![0.0; h * w];
         f.inverse(&mut acc, &mut r);
         for ty in 0..h {
@@ -459,6 +488,28 @@ mod tests {
                     r[ty * w + tx]
                 );
             }
+        }
+    }
+
+    #[test]
+    fn split_cross_product_is_the_complex_conjugate_product_bit_for_bit() {
+        let n = 37;
+        let (a, b, c) = (noise(2 * n, 1), noise(2 * n, 2), noise(2 * n, 3));
+        let cplx = |v: &[f32]| -> Vec<C32> { (0..n).map(|i| C32::new(v[i], v[n + i])).collect() };
+        let (ca, cb, cc) = (cplx(&a), cplx(&b), cplx(&c));
+        let mut za = vec![0.0; 2 * n];
+        split_into(&ca, &mut za);
+        assert_eq!(za, a);
+        let mut back = vec![C32::default(); n];
+        join_into(&za, &mut back);
+        assert_eq!(back, ca);
+        let mut acc = c.clone();
+        let (re, im) = acc.split_at_mut(n);
+        add_cross(a.split_at(n), b.split_at(n), (re, im));
+        for i in 0..n {
+            let want = cc[i] + ca[i].conj() * cb[i];
+            assert_eq!(acc[i].to_bits(), want.re.to_bits(), "re {i}");
+            assert_eq!(acc[n + i].to_bits(), want.im.to_bits(), "im {i}");
         }
     }
 

@@ -11,7 +11,10 @@ pub mod fhog;
 use ndarray::{Array3, ArrayView3};
 
 /// Turns a planar image patch into a `channels × (H/cell) × (W/cell)` feature map.
-pub trait FeatureExtractor: Send + CloneExtractor {
+///
+/// `Sync` so that the parallel stages of a frame can read the lanes that own an extractor (its
+/// work happens in `extract`, through `&mut self`).
+pub trait FeatureExtractor: Send + Sync + CloneExtractor {
     /// Number of feature channels produced.
     fn channels(&self) -> usize;
     /// Patch pixels per feature cell along each axis.

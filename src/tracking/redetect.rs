@@ -7,10 +7,10 @@
 
 use ndarray::Array3;
 
-use super::ncc::Ncc;
+use super::ncc::{CrossSpectra, Ncc};
 use super::sampling::Sampler;
 use crate::features::ensure_shape;
-use crate::fourier::{C32, CorrelationFilter, add_product, find_peak};
+use crate::fourier::{C32, CorrelationFilter, add_product, find_peak, join_into, split_into};
 use crate::geometry::Point;
 use crate::imaging::Planar;
 
@@ -29,10 +29,13 @@ pub struct WideSearch {
     /// What is loaded, its per-channel spectra on the wide grid and (exemplar) its mask spectrum.
     loaded: Option<Loaded>,
     template: Vec<Vec<C32>>,
+    /// The loaded exemplar's template in split layout, as the correlation reads it.
+    exemplar: Vec<Vec<f32>>,
     mask: Vec<C32>,
     /// The wide window's features, their correlation and its map.
     feat: Array3<f32>,
     ncc: Ncc,
+    cross: CrossSpectra,
     map: Vec<f32>,
     /// Filter response: one channel's spectrum and the summed response spectrum (wide grid).
     spec: Vec<C32>,
@@ -55,9 +58,11 @@ impl WideSearch {
         Some(Self {
             loaded: None,
             template: sampler.new_spectra(),
+            exemplar: vec![vec![0.0; 2 * len]; sampler.channels()],
             mask: vec![C32::default(); len],
             feat: Array3::zeros((sampler.channels(), sampler.gh, sampler.gw)),
             ncc: Ncc::new(&sampler),
+            cross: CrossSpectra::new(),
             map: vec![0.0; n],
             spec: vec![C32::default(); len],
             resp: vec![C32::default(); len],
@@ -70,13 +75,16 @@ impl WideSearch {
 
     /// Loads bank angle `index`: its exemplar spectra and mask (on `base`'s grid) are brought back
     /// to space and centred in the wide grid (both grids share their centre cell).
-    pub fn load(&mut self, base: &mut Sampler, index: usize, exemplar: &[Vec<C32>], mask: &[f32]) {
+    pub fn load(&mut self, base: &mut Sampler, index: usize, exemplar: &[Vec<f32>], mask: &[f32]) {
         if self.loaded == Some(Loaded::Exemplar(index)) {
             return;
         }
-        for (c, spec) in exemplar.iter().enumerate() {
-            self.small_spec.copy_from_slice(spec);
+        for (c, split) in exemplar.iter().enumerate() {
+            join_into(split, &mut self.small_spec);
             self.widen(base, c);
+            if let (Some(spec), Some(out)) = (self.template.get(c), self.exemplar.get_mut(c)) {
+                split_into(spec, out);
+            }
         }
         embed(
             mask,
@@ -136,9 +144,13 @@ impl WideSearch {
         match loaded {
             Loaded::Exemplar(_) => {
                 self.ncc.load(self.sampler.fft(), &mut self.feat);
+                let template = std::slice::from_ref(&self.exemplar);
+                let ncc = std::slice::from_ref(&self.ncc);
+                self.cross.compute(ncc, |n| n, template, &[0]);
                 self.ncc.respond(
                     self.sampler.fft(),
-                    std::slice::from_ref(&self.template),
+                    &self.cross,
+                    0,
                     std::slice::from_ref(&self.mask),
                     &[0],
                     std::slice::from_mut(&mut self.map),

@@ -21,24 +21,26 @@ use super::consistency::{
     Displacement, DisplacementParams, blend_angle, fuse_slices, gaussian_weights_into,
     nearest_angles_into, pick_candidate,
 };
-use super::ncc::{Ncc, centre_channels};
+use super::ncc::{CrossSpectra, Ncc, centre_channels};
 use super::params::Params;
 use super::redetect::WideSearch;
 use super::sampling::{Resampler, Sampler, check_frame, clamp_to_frame, scale_factors};
 use super::{Estimate, TrackError, Tracker};
 use crate::features::{FeatureExtractor, ensure_shape};
-use crate::fourier::{C32, find_peak, hann2};
+use crate::fourier::{C32, find_peak, hann2, split_into};
 use crate::geometry::{Point, RotatedRect, wrap_angle};
 use crate::imaging::Planar;
 
 /// Everything that depends on the target.
 struct State {
-    /// One lane per scale, in scale order.
+    /// One lane per scale, in scale order, and their cross-spectra with the nearest exemplars.
     lanes: Vec<Lane>,
+    cross: CrossSpectra,
     /// Exemplar angles relative to the initial angle.
     bank: Vec<f64>,
-    /// Per bank angle, per channel: spectrum of the zero-mean, unit-norm, masked exemplar.
-    exemplars: Vec<Vec<Vec<C32>>>,
+    /// Per bank angle, per channel: spectrum of the zero-mean, unit-norm, masked exemplar, in
+    /// split layout.
+    exemplars: Vec<Vec<Vec<f32>>>,
     /// Per bank angle: its exemplar mask on the grid, and the mask's spectrum (for the local
     /// energy of the search features).
     mask_grids: Vec<Vec<f32>>,
@@ -94,7 +96,7 @@ struct Search<'a> {
     centre: Point,
     angle: f64,
     scale: f64,
-    exemplars: &'a [Vec<Vec<C32>>],
+    exemplars: &'a [Vec<Vec<f32>>],
     nearest: &'a [usize],
     masks: &'a [Vec<C32>],
     window: &'a [f32],
@@ -140,14 +142,20 @@ impl Lane {
         self.resampler.apply(central, &mut self.feat);
     }
 
-    /// Correlates the features with the exemplar of every nearest angle.
-    fn correlate(&mut self, s: &Search) {
-        let (gh, gw) = (self.sampler.gh, self.sampler.gw);
+    /// Centres the features and loads their spectra for the correlation.
+    fn load(&mut self) {
         self.ncc.load(self.sampler.fft(), &mut self.feat);
+    }
+
+    /// The responses to the exemplar of every nearest angle, from this lane's cross-spectra
+    /// (search `index` of `cross`): normalised, windowed, and their peaks.
+    fn respond(&mut self, s: &Search, cross: &CrossSpectra, index: usize) {
+        let (gh, gw) = (self.sampler.gh, self.sampler.gw);
         let wi = s.window_influence;
         self.ncc.respond(
             self.sampler.fft(),
-            s.exemplars,
+            cross,
+            index,
             s.masks,
             s.nearest,
             &mut self.maps,
@@ -270,6 +278,7 @@ impl Tracker for SiamTracker {
         );
         let centre = Point::new(target.cx, target.cy);
         let mut real = vec![0.0f32; n];
+        let mut spec = vec![C32::default(); sampler.fft_len()];
         let mut exemplars = Vec::with_capacity(bank.len());
         let mut masks = Vec::with_capacity(bank.len());
         let mut mask_grids = Vec::with_capacity(bank.len());
@@ -295,8 +304,8 @@ impl Tracker for SiamTracker {
             } else {
                 0.0
             };
-            let mut spectra = sampler.new_spectra();
-            for (c, spec) in spectra.iter_mut().enumerate() {
+            let mut spectra = vec![vec![0.0; 2 * sampler.fft_len()]; sampler.channels()];
+            for (c, split) in spectra.iter_mut().enumerate() {
                 for ((r, v), m) in real
                     .iter_mut()
                     .zip(feat.index_axis(Axis(0), c).iter())
@@ -304,7 +313,8 @@ impl Tracker for SiamTracker {
                 {
                     *r = v * m * inv;
                 }
-                sampler.fft().forward(&real, spec);
+                sampler.fft().forward(&real, &mut spec);
+                split_into(&spec, split);
             }
             exemplars.push(spectra);
             let mut mask = vec![C32::default(); sampler.fft_len()];
@@ -361,6 +371,7 @@ impl Tracker for SiamTracker {
         });
         self.state = Some(State {
             lanes,
+            cross: CrossSpectra::new(),
             angle_maps: vec![Array2::zeros((gh, gw)); k],
             fused: Array2::zeros((gh, gw)),
             colour,
@@ -453,27 +464,19 @@ impl Tracker for SiamTracker {
         };
         if p.scale.feature_pyramid {
             // One extraction (beside the colour response on its patch), resampled to the other
-            // scales, then every lane correlates.
+            // scales, then every lane loads its spectra.
             centre_lane.sample_beside(&search, respond);
             for lane in below.iter_mut().chain(above.iter_mut()) {
                 lane.resample(&centre_lane.feat);
             }
-            rayon::join(
-                || centre_lane.correlate(&search),
-                || {
-                    below
-                        .par_iter_mut()
-                        .chain(above.par_iter_mut())
-                        .for_each(|lane| lane.correlate(&search))
-                },
-            );
+            st.lanes.par_iter_mut().for_each(Lane::load);
         } else {
             // Every lane samples its own window; the colour response follows the central lane
             // while the other thread runs the extra lane.
             rayon::join(
                 || {
                     centre_lane.sample(&search);
-                    centre_lane.correlate(&search);
+                    centre_lane.load();
                     respond(centre_lane.sampler.patch());
                 },
                 || {
@@ -482,11 +485,18 @@ impl Tracker for SiamTracker {
                         .chain(above.par_iter_mut())
                         .for_each(|lane| {
                             lane.sample(&search);
-                            lane.correlate(&search)
+                            lane.load()
                         })
                 },
             );
         }
+        // The exemplar bank, read once for all lanes; then each lane's maps.
+        let cross = &mut st.cross;
+        cross.compute(&st.lanes, |l| &l.ncc, search.exemplars, nearest);
+        st.lanes
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(i, lane)| lane.respond(&search, cross, i));
         // Per nearest angle: the winning scale and its penalised score (scale and angle penalties).
         let per_angle = &mut st.per_angle;
         per_angle.clear();
