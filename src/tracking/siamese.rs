@@ -55,6 +55,10 @@ struct State {
     /// The colour model and its response on the central window (`colour.enabled`).
     colour: Option<ColourModel>,
     colour_map: Vec<f32>,
+    /// The colour model's learning on the last estimate (target in the last central window, rate),
+    /// deferred to the start of the next colour response, which runs on the other thread beside
+    /// the central lane's extraction: the model is the same, bit for bit, when it is next used.
+    colour_pending: Option<(RotatedRect, f32)>,
     centre: Point,
     base_angle: f64,
     angle: f64,
@@ -376,6 +380,7 @@ impl Tracker for SiamTracker {
             fused: Array2::zeros((gh, gw)),
             colour,
             colour_map,
+            colour_pending: None,
             bank,
             exemplars,
             mask_grids,
@@ -444,6 +449,7 @@ impl Tracker for SiamTracker {
             return Err(TrackError::Unavailable("no search lane".into()));
         };
         let (colour, colour_map, size) = (&mut st.colour, &mut st.colour_map, st.size);
+        let pending = st.colour_pending.take();
         let (cell, k) = {
             let s = &centre_lane.sampler;
             (s.cell(), s.cell() as f64 / s.cell_pixels())
@@ -451,6 +457,9 @@ impl Tracker for SiamTracker {
         // The colour response on the central window, in the maps' layout.
         let mut respond = move |patch: &Planar| {
             if let Some(model) = colour.as_mut() {
+                if let Some((target, rate)) = pending {
+                    model.learn_last(target, rate);
+                }
                 model.respond(
                     patch.view(),
                     size.0 * k,
@@ -464,11 +473,13 @@ impl Tracker for SiamTracker {
         };
         if p.scale.feature_pyramid {
             // One extraction (beside the colour response on its patch), resampled to the other
-            // scales, then every lane loads its spectra.
+            // scales in parallel, then every lane loads its spectra.
             centre_lane.sample_beside(&search, respond);
-            for lane in below.iter_mut().chain(above.iter_mut()) {
-                lane.resample(&centre_lane.feat);
-            }
+            let central = &centre_lane.feat;
+            below
+                .par_iter_mut()
+                .chain(above.par_iter_mut())
+                .for_each(|lane| lane.resample(central));
             st.lanes.par_iter_mut().for_each(Lane::load);
         } else {
             // Every lane samples its own window; the colour response follows the central lane
@@ -619,7 +630,7 @@ impl Tracker for SiamTracker {
             let lr = p.scale.learning_rate;
             let win = scales[per_angle[t].0];
             st.scale = (st.scale * ((1.0 - lr) + lr * win)).clamp(p.scale.min, p.scale.max);
-            if let Some(model) = &mut st.colour {
+            if st.colour.is_some() {
                 // The new estimate in the central window's pixels.
                 let s = &st.lanes[mid].sampler;
                 let (dy, dx) = s.from_frame(
@@ -636,7 +647,7 @@ impl Tracker for SiamTracker {
                 );
                 let k = box_k * st.scale / old_scale;
                 let target = RotatedRect::new(cx, cy, st.size.0 * k, st.size.1 * k, st.angle);
-                model.learn_last(target, p.colour.learning_rate as f32);
+                st.colour_pending = Some((target, p.colour.learning_rate as f32));
             }
         }
         let region = RotatedRect::new(
