@@ -90,7 +90,6 @@ impl Ncc {
 /// search's accumulator while it sits in the first-level cache. The two halves of the spectrum go
 /// to two rayon tasks. Each accumulator still sums its channels in order, so the spectra are the
 /// same for any number of searches or threads.
-#[derive(Default)]
 pub struct CrossSpectra {
     /// `[half][exemplar][search]`, each a split spectrum of the half's bins (the first half: the
     /// first `len / 2` bins; the second: the rest).
@@ -108,8 +107,15 @@ fn bins(split: &[f32], len: usize, range: Range<usize>) -> Option<(&[f32], &[f32
 }
 
 impl CrossSpectra {
-    pub fn new() -> Self {
-        Self::default()
+    /// Buffers for `searches` searches of spectra of `len` bins and `exemplars` exemplars a call
+    /// (calls with other counts resize them).
+    pub fn new(len: usize, searches: usize, exemplars: usize) -> Self {
+        Self {
+            buf: vec![0.0; 2 * len * searches * exemplars],
+            len,
+            searches,
+            exemplars,
+        }
     }
 
     /// Cross-correlates the loaded search of every item (`ncc` projects an item to its [`Ncc`])

@@ -62,7 +62,7 @@ impl WideSearch {
             mask: vec![C32::default(); len],
             feat: Array3::zeros((sampler.channels(), sampler.gh, sampler.gw)),
             ncc: Ncc::new(&sampler),
-            cross: CrossSpectra::new(),
+            cross: CrossSpectra::new(len, 1, 1),
             map: vec![0.0; n],
             spec: vec![C32::default(); len],
             resp: vec![C32::default(); len],

@@ -341,6 +341,7 @@ impl Tracker for SiamTracker {
         let (ns, n_bank) = (scales.len(), bank.len());
         let k = p.rotation.nearest.clamp(1, n_bank);
         let mid = ns / 2;
+        let spectrum_len = sampler.fft_len();
         let mut samplers: Vec<Sampler> = (1..ns).map(|_| sampler.duplicate()).collect();
         samplers.insert(mid, sampler);
         let mut lanes: Vec<Lane> = samplers
@@ -373,9 +374,10 @@ impl Tracker for SiamTracker {
             d.reset(centre);
             d
         });
+        let cross = CrossSpectra::new(spectrum_len, lanes.len(), k);
         self.state = Some(State {
             lanes,
-            cross: CrossSpectra::new(),
+            cross,
             angle_maps: vec![Array2::zeros((gh, gw)); k],
             fused: Array2::zeros((gh, gw)),
             colour,
