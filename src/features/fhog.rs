@@ -47,10 +47,9 @@ pub struct Fhog {
     /// Per column / row: the two cells a pixel contributes to and the weight of the first.
     xtab: Vec<(usize, usize, f32)>,
     ytab: Vec<(usize, usize, f32)>,
-    /// One row of the strongest gradient: x, y components and squared magnitude.
-    gx: Vec<f32>,
-    gy: Vec<f32>,
-    gm: Vec<f32>,
+    /// One row of the strongest gradient of the channels so far, and the row being written.
+    grad: Gradient,
+    next: Gradient,
     /// One row's first orientation bin and the magnitude shares of its two bins.
     bins: Vec<i32>,
     m0: Vec<f32>,
@@ -76,9 +75,8 @@ impl Fhog {
             norm: Vec::new(),
             xtab: Vec::new(),
             ytab: Vec::new(),
-            gx: Vec::new(),
-            gy: Vec::new(),
-            gm: Vec::new(),
+            grad: Gradient::default(),
+            next: Gradient::default(),
             bins: Vec::new(),
             m0: Vec::new(),
             m1: Vec::new(),
@@ -117,9 +115,10 @@ impl Fhog {
         // Centred difference /2, intensities /255, histogram averaged over the cell's pixels.
         let scale = 0.5 / 255.0 / (cell * cell) as f32;
         let bins_per_radian = SENSITIVE as f32 / (2.0 * PI);
-        let (gx, gy, gm) = (&mut self.gx, &mut self.gy, &mut self.gm);
+        self.grad.resize(w);
+        self.next.resize(w);
         let (bins, m0s, m1s) = (&mut self.bins, &mut self.m0, &mut self.m1);
-        for buf in [&mut *gx, &mut *gy, &mut *gm, &mut *m0s, &mut *m1s] {
+        for buf in [&mut *m0s, &mut *m1s] {
             buf.clear();
             buf.resize(w, 0.0);
         }
@@ -127,7 +126,9 @@ impl Fhog {
         bins.resize(w, 0);
         for y in 0..h {
             let (ym, yp) = (y.saturating_sub(1), (y + 1).min(h - 1));
-            // Pass 1: centred differences of every channel, keeping the strongest per pixel.
+            // Pass 1: centred differences of every channel, keeping the strongest per pixel (a
+            // magnitude of −1 before the first channel, so that it always wins).
+            self.grad.m.fill(-1.0);
             for k in 0..ch {
                 let p = &src[k * plane..(k + 1) * plane];
                 let (up, mid, down) = (
@@ -135,8 +136,10 @@ impl Fhog {
                     &p[y * w..(y + 1) * w],
                     &p[yp * w..(yp + 1) * w],
                 );
-                row_gradient(k == 0, up, mid, down, gx, gy, gm);
+                row_gradient(up, mid, down, &self.grad, &mut self.next);
+                std::mem::swap(&mut self.grad, &mut self.next);
             }
+            let (gx, gy, gm) = (&self.grad.x, &self.grad.y, &self.grad.m);
             // Pass 2: magnitude, the two orientation bins and their shares.
             let shares = m0s.iter_mut().zip(m1s.iter_mut()).zip(bins.iter_mut());
             for (((m0, m1), bin), (&g2, (&dy, &dx))) in
@@ -320,62 +323,48 @@ fn fill_table(tab: &mut Vec<(usize, usize, f32)>, n: usize, cell: usize, cells: 
     }));
 }
 
+/// One row of the strongest gradient over channels: x, y components and squared magnitude.
+#[derive(Debug, Clone, Default)]
+struct Gradient {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    m: Vec<f32>,
+}
+
+impl Gradient {
+    fn resize(&mut self, w: usize) {
+        for v in [&mut self.x, &mut self.y, &mut self.m] {
+            v.clear();
+            v.resize(w, 0.0);
+        }
+    }
+}
+
 /// One row of centred differences (`up`/`down` are the rows above and below, replicated at the
-/// border): the first channel (`first`) sets `gx, gy, gm`; later channels replace a pixel's
-/// gradient where their squared magnitude is larger (a bit-mask select, so that the loop
-/// vectorises).
-fn row_gradient(
-    first: bool,
-    up: &[f32],
-    mid: &[f32],
-    down: &[f32],
-    gx: &mut [f32],
-    gy: &mut [f32],
-    gm: &mut [f32],
-) {
+/// border) into `out`, where their squared magnitude beats `prev`'s (else `prev`'s gradient).
+/// Reading one buffer and writing another keeps the choice a blend in registers: a choice stored
+/// back where it was read becomes a masked store, which is microcoded and slow on AMD cores.
+fn row_gradient(up: &[f32], mid: &[f32], down: &[f32], prev: &Gradient, out: &mut Gradient) {
     let w = mid.len();
-    let keep = |dx: f32, dy: f32, gx: &mut f32, gy: &mut f32, gm: &mut f32| {
-        let m = dx * dx + dy * dy;
-        let mask = if first {
-            u32::MAX
-        } else {
-            0u32.wrapping_sub(u32::from(m > *gm))
-        };
-        let pick =
-            |new: f32, old: f32| f32::from_bits((new.to_bits() & mask) | (old.to_bits() & !mask));
-        (*gm, *gx, *gy) = (pick(m, *gm), pick(dx, *gx), pick(dy, *gy));
+    let (px, py, pm) = (&prev.x[..w], &prev.y[..w], &prev.m[..w]);
+    let (ox, oy, om) = (&mut out.x[..w], &mut out.y[..w], &mut out.m[..w]);
+    let keep = |i: usize, dx: f32, dy: f32| {
+        let (m, old) = (dx * dx + dy * dy, (px[i], py[i], pm[i]));
+        if m > old.2 { (dx, dy, m) } else { old }
     };
     // The two border columns replicate; the interior runs without clamping.
-    keep(
-        mid[1.min(w - 1)] - mid[0],
-        down[0] - up[0],
-        &mut gx[0],
-        &mut gy[0],
-        &mut gm[0],
-    );
+    (ox[0], oy[0], om[0]) = keep(0, mid[1.min(w - 1)] - mid[0], down[0] - up[0]);
     if w > 2 {
         let n = w - 2;
         let (right, left, below, above) = (&mid[2..], &mid[..n], &down[1..=n], &up[1..=n]);
-        let (gx, gy, gm) = (&mut gx[1..=n], &mut gy[1..=n], &mut gm[1..=n]);
         for i in 0..n {
-            keep(
-                right[i] - left[i],
-                below[i] - above[i],
-                &mut gx[i],
-                &mut gy[i],
-                &mut gm[i],
-            );
+            (ox[i + 1], oy[i + 1], om[i + 1]) =
+                keep(i + 1, right[i] - left[i], below[i] - above[i]);
         }
     }
     if w > 1 {
         let x = w - 1;
-        keep(
-            mid[x] - mid[x - 1],
-            down[x] - up[x],
-            &mut gx[x],
-            &mut gy[x],
-            &mut gm[x],
-        );
+        (ox[x], oy[x], om[x]) = keep(x, mid[x] - mid[x - 1], down[x] - up[x]);
     }
 }
 
