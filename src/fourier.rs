@@ -7,7 +7,6 @@
 
 use std::sync::Arc;
 
-use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex32;
 use rustfft::{Fft, FftPlanner};
 
@@ -32,45 +31,44 @@ pub fn smooth_size(n: usize) -> usize {
 }
 
 /// A 2-D real FFT of a fixed size with its plans and scratch, made once and reused every frame.
+///
+/// Rows are transformed two at a time as one complex signal (`z = a + i·b`, batched in one call to
+/// the row plan) and separated by the symmetry of real spectra,
+/// `A_k = (Z_k + conj Z_{w−k}) / 2`, `B_k = (Z_k − conj Z_{w−k}) / 2i`; the inverse packs two half
+/// spectra the same way.
 pub struct Fft2 {
     h: usize,
     w: usize,
     kw: usize,
-    r2c: Arc<dyn RealToComplex<f32>>,
-    c2r: Arc<dyn ComplexToReal<f32>>,
+    row_fwd: Arc<dyn Fft<f32>>,
+    row_inv: Arc<dyn Fft<f32>>,
     col_fwd: Arc<dyn Fft<f32>>,
     col_inv: Arc<dyn Fft<f32>>,
-    row_in: Vec<f32>,
-    row_spec: Vec<Complex32>,
-    real_scratch: Vec<Complex32>,
-    col_scratch: Vec<Complex32>,
+    /// Row pairs as complex signals, `⌈h/2⌉ × w`.
+    rows: Vec<Complex32>,
+    scratch: Vec<Complex32>,
 }
 
 impl Fft2 {
     /// Plans the transforms of an `h × w` real map (both at least 1).
     pub fn new(h: usize, w: usize) -> Self {
         let (h, w) = (h.max(1), w.max(1));
-        let mut rp = RealFftPlanner::<f32>::new();
-        let r2c = rp.plan_fft_forward(w);
-        let c2r = rp.plan_fft_inverse(w);
-        let mut cp = FftPlanner::<f32>::new();
-        let col_fwd = cp.plan_fft_forward(h);
-        let col_inv = cp.plan_fft_inverse(h);
-        let kw = w / 2 + 1;
-        let real_scratch_len = r2c.get_scratch_len().max(c2r.get_scratch_len());
-        let col_scratch_len = col_fwd
-            .get_inplace_scratch_len()
-            .max(col_inv.get_inplace_scratch_len());
+        let mut planner = FftPlanner::<f32>::new();
+        let (row_fwd, row_inv) = (planner.plan_fft_forward(w), planner.plan_fft_inverse(w));
+        let (col_fwd, col_inv) = (planner.plan_fft_forward(h), planner.plan_fft_inverse(h));
+        let scratch = [&row_fwd, &row_inv, &col_fwd, &col_inv]
+            .iter()
+            .map(|p| p.get_inplace_scratch_len())
+            .max()
+            .unwrap_or(0);
         Self {
             h,
             w,
-            kw,
-            row_in: vec![0.0; w],
-            row_spec: vec![Complex32::default(); kw],
-            real_scratch: vec![Complex32::default(); real_scratch_len],
-            col_scratch: vec![Complex32::default(); col_scratch_len],
-            r2c,
-            c2r,
+            kw: w / 2 + 1,
+            rows: vec![Complex32::default(); h.div_ceil(2) * w],
+            scratch: vec![Complex32::default(); scratch],
+            row_fwd,
+            row_inv,
             col_fwd,
             col_inv,
         }
@@ -95,20 +93,39 @@ impl Fft2 {
     pub fn forward(&mut self, input: &[f32], spec: &mut [Complex32]) {
         let (h, w, kw) = (self.h, self.w, self.kw);
         debug_assert!(input.len() >= h * w && spec.len() >= h * kw);
-        for i in 0..h {
-            self.row_in.copy_from_slice(&input[i * w..(i + 1) * w]);
-            // Lengths are right by construction, so the transform cannot fail.
-            let _ = self.r2c.process_with_scratch(
-                &mut self.row_in,
-                &mut self.row_spec,
-                &mut self.real_scratch,
-            );
-            for (k, v) in self.row_spec.iter().enumerate() {
-                spec[k * h + i] = *v;
+        for (p, z) in self.rows.chunks_exact_mut(w).enumerate() {
+            let a = &input[2 * p * w..(2 * p + 1) * w];
+            match input
+                .get((2 * p + 1) * w..(2 * p + 2) * w)
+                .filter(|_| 2 * p + 1 < h)
+            {
+                Some(b) => {
+                    for ((z, &a), &b) in z.iter_mut().zip(a).zip(b) {
+                        *z = Complex32::new(a, b);
+                    }
+                }
+                None => {
+                    for (z, &a) in z.iter_mut().zip(a) {
+                        *z = Complex32::new(a, 0.0);
+                    }
+                }
+            }
+        }
+        self.row_fwd
+            .process_with_scratch(&mut self.rows, &mut self.scratch);
+        for (p, z) in self.rows.chunks_exact(w).enumerate() {
+            let (i, second) = (2 * p, 2 * p + 1 < h);
+            for k in 0..kw {
+                let (zk, zc) = (z[k], z[(w - k) % w].conj());
+                let (s, d) = (zk + zc, zk - zc);
+                spec[k * h + i] = Complex32::new(0.5 * s.re, 0.5 * s.im);
+                if second {
+                    spec[k * h + i + 1] = Complex32::new(0.5 * d.im, -0.5 * d.re);
+                }
             }
         }
         self.col_fwd
-            .process_with_scratch(&mut spec[..h * kw], &mut self.col_scratch);
+            .process_with_scratch(&mut spec[..h * kw], &mut self.scratch);
     }
 
     /// Inverse transform (normalised, so `inverse(forward(x)) = x`). `spec` is used as scratch.
@@ -116,24 +133,40 @@ impl Fft2 {
         let (h, w, kw) = (self.h, self.w, self.kw);
         debug_assert!(out.len() >= h * w && spec.len() >= h * kw);
         self.col_inv
-            .process_with_scratch(&mut spec[..h * kw], &mut self.col_scratch);
-        let norm = 1.0 / (h * w) as f32;
-        for i in 0..h {
+            .process_with_scratch(&mut spec[..h * kw], &mut self.scratch);
+        // A real signal has real DC and Nyquist terms; drop the rounding residue.
+        let real_bin = |k: usize| k == 0 || (w % 2 == 0 && k == kw - 1);
+        for (p, z) in self.rows.chunks_exact_mut(w).enumerate() {
+            let (i, second) = (2 * p, 2 * p + 1 < h);
             for k in 0..kw {
-                self.row_spec[k] = spec[k * h + i];
+                let mut a = spec[k * h + i];
+                let mut b = if second {
+                    spec[k * h + i + 1]
+                } else {
+                    Complex32::default()
+                };
+                if real_bin(k) {
+                    (a.im, b.im) = (0.0, 0.0);
+                }
+                // Z_k = A_k + i·B_k, and Z_{w−k} = conj(A_k) + i·conj(B_k).
+                z[k] = Complex32::new(a.re - b.im, a.im + b.re);
+                if k > 0 && w - k >= kw {
+                    z[w - k] = Complex32::new(a.re + b.im, b.re - a.im);
+                }
             }
-            // A real signal has real DC and Nyquist terms; drop the rounding residue.
-            self.row_spec[0].im = 0.0;
-            if w % 2 == 0 {
-                self.row_spec[kw - 1].im = 0.0;
+        }
+        self.row_inv
+            .process_with_scratch(&mut self.rows, &mut self.scratch);
+        let norm = 1.0 / (h * w) as f32;
+        for (p, z) in self.rows.chunks_exact(w).enumerate() {
+            let i = 2 * p;
+            for (o, v) in out[i * w..(i + 1) * w].iter_mut().zip(z) {
+                *o = v.re * norm;
             }
-            let _ = self.c2r.process_with_scratch(
-                &mut self.row_spec,
-                &mut self.row_in,
-                &mut self.real_scratch,
-            );
-            for (o, v) in out[i * w..(i + 1) * w].iter_mut().zip(&self.row_in) {
-                *o = v * norm;
+            if i + 1 < h {
+                for (o, v) in out[(i + 1) * w..(i + 2) * w].iter_mut().zip(z) {
+                    *o = v.im * norm;
+                }
             }
         }
     }
@@ -438,7 +471,7 @@ mod tests {
 
     #[test]
     fn forward_inverse_round_trips() {
-        for (h, w) in [(6, 8), (9, 7), (1, 5), (12, 12)] {
+        for (h, w) in [(6, 8), (9, 7), (1, 5), (12, 12), (5, 1), (7, 9)] {
             let x = noise(h * w, 3);
             let mut f = Fft2::new(h, w);
             let mut spec = vec![C32::default(); f.spectrum_len()];
@@ -447,6 +480,34 @@ mod tests {
             f.inverse(&mut spec, &mut back);
             for (a, b) in x.iter().zip(&back) {
                 assert!((a - b).abs() < 1e-4, "{h}x{w}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn forward_equals_the_direct_dft_in_the_transposed_layout() {
+        for (h, w) in [(5, 7), (4, 6), (7, 8), (1, 1), (3, 1)] {
+            let x = noise(h * w, 5);
+            let mut f = Fft2::new(h, w);
+            let mut spec = vec![C32::default(); f.spectrum_len()];
+            f.forward(&x, &mut spec);
+            for k in 0..w / 2 + 1 {
+                for u in 0..h {
+                    let (mut re, mut im) = (0.0f64, 0.0f64);
+                    for i in 0..h {
+                        for j in 0..w {
+                            let ph = -std::f64::consts::TAU
+                                * ((u * i) as f64 / h as f64 + (k * j) as f64 / w as f64);
+                            re += x[i * w + j] as f64 * ph.cos();
+                            im += x[i * w + j] as f64 * ph.sin();
+                        }
+                    }
+                    let got = spec[k * h + u];
+                    assert!(
+                        (got.re as f64 - re).abs() < 1e-4 && (got.im as f64 - im).abs() < 1e-4,
+                        "{h}x{w} bin ({u},{k}): {got} vs {re}+{im}i"
+                    );
+                }
             }
         }
     }
