@@ -95,10 +95,7 @@ impl Fft2 {
         debug_assert!(input.len() >= h * w && spec.len() >= h * kw);
         for (p, z) in self.rows.chunks_exact_mut(w).enumerate() {
             let a = &input[2 * p * w..(2 * p + 1) * w];
-            match input
-                .get((2 * p + 1) * w..(2 * p + 2) * w)
-                .filter(|_| 2 * p + 1 < h)
-            {
+            match (2 * p + 1 < h).then(|| &input[(2 * p + 1) * w..(2 * p + 2) * w]) {
                 Some(b) => {
                     for ((z, &a), &b) in z.iter_mut().zip(a).zip(b) {
                         *z = Complex32::new(a, b);

@@ -144,10 +144,10 @@ impl CrossSpectra {
                 let mut accs = acc.chunks_exact_mut(2 * m);
                 for &b in which {
                     let z = bank.get(b).and_then(|e| e.get(c));
+                    let z = z.and_then(|z| bins(z, len, range.clone()));
                     for item in items {
                         let Some(acc) = accs.next() else { return };
                         let x = ncc(item).search.get(c);
-                        let z = z.and_then(|z| bins(z, len, range.clone()));
                         if let (Some(z), Some(x)) = (z, x.and_then(|x| bins(x, len, range.clone())))
                         {
                             let (re, im) = acc.split_at_mut(m);
