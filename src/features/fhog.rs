@@ -146,9 +146,11 @@ impl Fhog {
                 shares.zip(gm.iter().zip(gy.iter().zip(gx.iter())))
             {
                 let mag = g2.sqrt() * scale;
-                let b = atan2_positive(dy, dx) * bins_per_radian;
-                // `b` lies in [0, 18]: truncation is the floor (and avoids a libm call); bin 18 is bin 0.
-                let b0 = b as i32;
+                // In [0, 18] (a NaN gradient counts as 0): truncation is the floor, bin 18 is bin 0.
+                let b = (atan2_positive(dy, dx) * bins_per_radian).max(0.0).min(18.0);
+                // SAFETY: `b` is finite and in i32's range. The unchecked conversion is one vector
+                // instruction; `as` (saturating) is a scalar compare-and-convert per lane.
+                let b0 = unsafe { b.to_int_unchecked::<i32>() };
                 let f = b - b0 as f32;
                 *bin = if b0 >= SENSITIVE as i32 { 0 } else { b0 };
                 (*m0, *m1) = (mag * (1.0 - f), mag * f);
@@ -157,17 +159,20 @@ impl Fhog {
             // row's histograms split between its two nearest cell rows.
             let row = &mut self.row[..];
             row.fill(0.0);
-            for x in 0..w {
-                if gm[x] <= 0.0 {
+            let pixels = gm.iter().zip(bins.iter()).zip(m0s.iter().zip(m1s.iter()));
+            for (((&g2, &bin), (&m0, &m1)), &(cx0, cx1, wx0)) in pixels.zip(&self.xtab) {
+                if g2 <= 0.0 {
                     continue;
                 }
-                let o0 = bins[x] as usize;
+                let o0 = bin as usize;
                 let o1 = if o0 + 1 == SENSITIVE { 0 } else { o0 + 1 };
-                let (m0, m1) = (m0s[x], m1s[x]);
-                let (cx0, cx1, wx0) = self.xtab[x];
                 for (cx, wx) in [(cx0, wx0), (cx1, 1.0 - wx0)] {
-                    row[o0 * ncx + cx] += wx * m0;
-                    row[o1 * ncx + cx] += wx * m1;
+                    // SAFETY: bins lie in 0..18 (pass 2) and the table's cells in 0..ncx, so
+                    // both indices are below `row.len() = 18 · ncx`.
+                    unsafe {
+                        *row.get_unchecked_mut(o0 * ncx + cx) += wx * m0;
+                        *row.get_unchecked_mut(o1 * ncx + cx) += wx * m1;
+                    }
                 }
             }
             let (cy0, cy1, wy0) = self.ytab[y];
