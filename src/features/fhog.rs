@@ -147,7 +147,9 @@ impl Fhog {
             {
                 let mag = g2.sqrt() * scale;
                 // In [0, 18] (a NaN gradient counts as 0): truncation is the floor, bin 18 is bin 0.
-                let b = (atan2_positive(dy, dx) * bins_per_radian).max(0.0).min(18.0);
+                let b = (atan2_positive(dy, dx) * bins_per_radian)
+                    .max(0.0)
+                    .min(18.0);
                 // SAFETY: `b` is finite and in i32's range. The unchecked conversion is one vector
                 // instruction; `as` (saturating) is a scalar compare-and-convert per lane.
                 let b0 = unsafe { b.to_int_unchecked::<i32>() };
