@@ -222,6 +222,28 @@ pub fn pick_candidate(candidates: &[(Point, f64)], previous: Point) -> usize {
     best.0
 }
 
+/// The weight (0..=1) of an angle update whose winner is entry `best` of `per_angle` (each entry
+/// `(winning scale, score)`, in angle order), from the peak's relative curvature over its
+/// neighbours, `(2c − l − r) / c` (one neighbour `n`: `2(c − n) / c`), divided by `sharpness`.
+/// `sharpness ≤ 0`, a single angle or a non-positive peak give 1.
+pub fn angle_weight(per_angle: &[(usize, f64)], best: usize, sharpness: f64) -> f64 {
+    let score = |i: usize| per_angle.get(i).map(|a| a.1);
+    let Some(c) = score(best) else {
+        return 1.0;
+    };
+    if !(sharpness > 0.0 && c > 0.0) {
+        return 1.0;
+    }
+    let left = best.checked_sub(1).and_then(score);
+    let right = score(best + 1);
+    let drop = match (left, right) {
+        (Some(l), Some(r)) => 2.0 * c - l - r,
+        (Some(n), None) | (None, Some(n)) => 2.0 * (c - n),
+        (None, None) => return 1.0,
+    };
+    (drop / c / sharpness).clamp(0.0, 1.0)
+}
+
 /// Circular weighted mean of two angles: `w·a + (1−w)·b` along the shorter arc.
 pub fn blend_angle(a: f64, b: f64, w: f64) -> f64 {
     wrap_angle(b + w * wrap_angle(a - b))
@@ -380,5 +402,24 @@ mod tests {
         let a = blend_angle(170f64.to_radians(), (-170f64).to_radians(), 0.5);
         assert!(wrap_angle(a - PI).abs() < 1e-12);
         assert!((blend_angle(0.3, 0.1, 0.3) - (0.3 * 0.3 + 0.7 * 0.1)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn angle_weight_follows_the_peak_sharpness() {
+        let scores = |v: &[f64]| v.iter().map(|&s| (0, s)).collect::<Vec<_>>();
+        // Interior peak: (2·1 − 0.9 − 0.95) / 1 = 0.15, over 0.2 → 0.75.
+        let sharp = scores(&[0.8, 0.9, 1.0, 0.95, 0.7]);
+        assert!((angle_weight(&sharp, 2, 0.2) - 0.75).abs() < 1e-12);
+        // A flat curve barely moves the angle; a sharp one takes the full weight.
+        let flat = scores(&[0.99, 0.995, 1.0, 0.995, 0.99]);
+        assert!((angle_weight(&flat, 2, 0.2) - 0.05).abs() < 1e-12);
+        assert_eq!(angle_weight(&scores(&[0.2, 1.0, 0.3]), 1, 0.2), 1.0);
+        // At an end, one neighbour counts twice: 2·(1 − 0.95) / 0.2 = 0.5.
+        assert!((angle_weight(&sharp[2..], 0, 0.2) - 0.5).abs() < 1e-12);
+        // Off, a single angle, a non-positive peak or an index past the end: full weight.
+        assert_eq!(angle_weight(&sharp, 2, 0.0), 1.0);
+        assert_eq!(angle_weight(&scores(&[1.0]), 0, 0.2), 1.0);
+        assert_eq!(angle_weight(&scores(&[-0.5, -0.1, -0.4]), 1, 0.2), 1.0);
+        assert_eq!(angle_weight(&sharp, 9, 0.2), 1.0);
     }
 }

@@ -195,6 +195,12 @@ pub struct RotationParams {
     /// rotation analogue of `scale.penalty`; 1 = none, as in the paper).
     #[serde(default = "one")]
     pub penalty: f64,
+    /// SiamFC: sharpness of the angle scores' peak at which the angle update takes its full
+    /// `damping` weight; flatter peaks (a round or symmetric target, whose turned exemplars score
+    /// alike) move the angle proportionally less. The sharpness is the peak's relative curvature
+    /// over the neighbouring bank angles, `(2c − l − r) / c`. 0 = always the full weight.
+    #[serde(default)]
+    pub sharpness: f64,
     /// CFNet: try the rotations at the current scale only, then the scales at the winning rotation
     /// (5 samples a frame instead of 9; the paper evaluates every pair).
     #[serde(default)]
@@ -217,6 +223,7 @@ impl Default for RotationParams {
             sigma: 1.27,
             damping: 0.3,
             penalty: 1.0,
+            sharpness: 0.0,
             scales_at_best_only: false,
             feature_turn: false,
         }
@@ -346,6 +353,13 @@ fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
             p.rotation.range_deg = 180.0;
             // The code's 0.3 lags 2·0.7/0.3 ≈ 4.7° behind a target turning 2°/frame; 0.5 lags 2°.
             p.rotation.damping = 0.5;
+            // Flat angle scores move the angle less: on the 4 of the 7 polygon-annotated sequences
+            // whose ground truth stays upright (ball, bicycle, car, tir_horse) the angle otherwise
+            // random-walks by up to 30°. `siamfc-dsr` on the 7, mean IoU at window padding 2.96 /
+            // 2.98 / 3.0 / 3.02: 0.639 / 0.633 / 0.637 / 0.632 without, 0.634 / 0.651 / 0.649 /
+            // 0.653 with 0.2 (0.1: 0.646 at 2.98, 0.633 at 3.0; 0.3: mean 0.639; 0.4: 0.638 /
+            // 0.644); `siamfc-ds` 0.628 / 0.655 / 0.642 / 0.633.
+            p.rotation.sharpness = 0.2;
         }
         Base::Cfnet => {
             p.rotation.step_deg = 8.0;
@@ -369,6 +383,10 @@ fn default_preset() -> Params {
     p.colour.merge = 0.45;
     p.colour.learning_rate = 0.06;
     p.rotation.penalty = 0.9;
+    // The colour-merged map's angle scores are another matter: with `rotation.sharpness` 0.2 the
+    // 20 sequences (`rotrack bench --mode both`, AUC / failures at window padding 2.98, 3.0, 3.02)
+    // scored 0.673 / 14, 0.682 / 16, 0.675 / 16 against 0.678 / 12, 0.680 / 14, 0.673 / 14.
+    p.rotation.sharpness = 0.0;
     p.lost.threshold = 0.12;
     p.scale.feature_pyramid = true;
     p

@@ -18,8 +18,8 @@ use rayon::prelude::*;
 
 use super::colour_model::ColourModel;
 use super::consistency::{
-    Displacement, DisplacementParams, blend_angle, fuse_slices, gaussian_weights_into,
-    nearest_angles_into, pick_candidate,
+    Displacement, DisplacementParams, angle_weight, blend_angle, fuse_slices,
+    gaussian_weights_into, nearest_angles_into, pick_candidate,
 };
 use super::ncc::{CrossSpectra, Ncc, centre_channels};
 use super::params::Params;
@@ -627,7 +627,8 @@ impl Tracker for SiamTracker {
                 // candidates' positions differ by a pixel or two.
                 let best = order.first().copied().unwrap_or(t);
                 let winner = refine_angle(&st.bank, nearest, per_angle, best);
-                st.angle = blend_angle(winner, st.angle, p.rotation.damping);
+                let w = angle_weight(per_angle, best, p.rotation.sharpness);
+                st.angle = blend_angle(winner, st.angle, p.rotation.damping * w);
             }
             let lr = p.scale.learning_rate;
             let win = scales[per_angle[t].0];
