@@ -161,11 +161,10 @@ impl Fhog {
             // row's histograms split between its two nearest cell rows.
             let row = &mut self.row[..];
             row.fill(0.0);
-            let pixels = gm.iter().zip(bins.iter()).zip(m0s.iter().zip(m1s.iter()));
-            for (((&g2, &bin), (&m0, &m1)), &(cx0, cx1, wx0)) in pixels.zip(&self.xtab) {
-                if g2 <= 0.0 {
-                    continue;
-                }
+            // Every pixel, without a branch: a flat one (magnitude 0) adds zeros, which leaves
+            // the sums unchanged.
+            let pixels = bins.iter().zip(m0s.iter().zip(m1s.iter()));
+            for ((&bin, (&m0, &m1)), &(cx0, cx1, wx0)) in pixels.zip(&self.xtab) {
                 let o0 = bin as usize;
                 let o1 = if o0 + 1 == SENSITIVE { 0 } else { o0 + 1 };
                 for (cx, wx) in [(cx0, wx0), (cx1, 1.0 - wx0)] {
