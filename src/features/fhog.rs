@@ -147,6 +147,9 @@ impl Fhog {
             {
                 let mag = g2.sqrt() * scale;
                 // In [0, 18] (a NaN gradient counts as 0): truncation is the floor, bin 18 is bin 0.
+                // Not `clamp`, which keeps NaN; a select instead of `max` stops the vectorisation
+                // (per_patch/fhog_144x144 167 → 255 µs).
+                #[allow(clippy::manual_clamp)]
                 let b = (atan2_positive(dy, dx) * bins_per_radian)
                     .max(0.0)
                     .min(18.0);
