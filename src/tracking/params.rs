@@ -387,6 +387,12 @@ fn default_preset() -> Params {
     // 20 sequences (`rotrack bench --mode both`, AUC / failures at window padding 2.98, 3.0, 3.02)
     // scored 0.673 / 14, 0.682 / 16, 0.675 / 16 against 0.678 / 12, 0.680 / 14, 0.673 / 14.
     p.rotation.sharpness = 0.0;
+    // Bank angles every 12° (the 5 nearest span ±24°): the 20 sequences (AUC / failures at window
+    // padding 2.96, 2.98, 3.0, 3.02) 0.678 / 12, 0.682 / 10, 0.678 / 9, 0.669 / 11 against
+    // 0.676 / 16, 0.678 / 12, 0.680 / 14, 0.673 / 14 every 10°, at the same cost (15°: 0.664–0.676
+    // / 12–13; the 7 nearest of every 10°: 0.677–0.686 / 12–15, 7 % slower). On the 7
+    // polygon-annotated sequences the mean IoU goes 0.689 → 0.680.
+    p.rotation.step_deg = 12.0;
     p.lost.threshold = 0.12;
     p.scale.feature_pyramid = true;
     p
