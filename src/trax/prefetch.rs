@@ -11,7 +11,7 @@
 use crate::imaging::Planar;
 use crate::trax::image;
 use std::path::{Path, PathBuf};
-use std::thread::JoinHandle;
+use std::sync::mpsc::{self, Receiver, TryRecvError};
 use std::time::SystemTime;
 
 /// Files larger than this are not read speculatively (the normal load still reads them).
@@ -96,7 +96,36 @@ fn short(s: &str) -> &str {
 struct Guess {
     reference: String,
     path: PathBuf,
-    handle: JoinHandle<Option<Decoded>>,
+    /// The decode's outcome, sent once when the job ends.
+    done: Receiver<Option<Decoded>>,
+    /// The outcome once received (by [`Prefetch::is_ready`] or [`Prefetch::take`]).
+    outcome: Option<Option<Decoded>>,
+}
+
+impl Guess {
+    /// Receives the outcome if the job has ended; `true` once it is in hand.
+    fn poll(&mut self) -> bool {
+        if self.outcome.is_none() {
+            match self.done.try_recv() {
+                Ok(d) => self.outcome = Some(d),
+                Err(TryRecvError::Disconnected) => self.outcome = Some(None),
+                Err(TryRecvError::Empty) => {}
+            }
+        }
+        self.outcome.is_some()
+    }
+
+    /// The outcome, waiting for the job if needed. A job still queued on this rayon worker is
+    /// run here (with a one-thread pool nobody else would); one taken by another worker is
+    /// waited for.
+    fn wait(mut self) -> Option<Decoded> {
+        while !self.poll() {
+            if rayon::yield_local() != Some(rayon::Yield::Executed) {
+                return self.done.recv().ok().flatten();
+            }
+        }
+        self.outcome.flatten()
+    }
 }
 
 /// Counts of what became of the guesses of a session.
@@ -129,10 +158,10 @@ impl std::fmt::Display for PrefetchStats {
 
 /// At most one speculative decode of the next frame.
 ///
-/// The decode runs on its own std thread rather than tokio's blocking pool: a discarded guess is
-/// simply detached, so it can never hold up a runtime shutdown (dropping a tokio runtime waits
-/// for its blocking tasks) or the process exit, and [`Prefetch::take`], which runs inside the
-/// frame's blocking task, can wait for it with a plain `join`.
+/// The decode is a job on rayon's pool, the trackers' own: while it runs on one worker, the
+/// trackers' parallel sections run on the others (work stealing), so the guess and the
+/// trackers never oversubscribe the cores, and the decode's worker joins the trackers when it is
+/// done. A discarded guess's job finishes on its own; nothing waits for it.
 #[derive(Default)]
 pub struct Prefetch {
     guess: Option<Guess>,
@@ -145,28 +174,29 @@ impl Prefetch {
     }
 
     /// Starts decoding the file named by `reference` in the background, discarding any guess in
-    /// flight. Nothing is started for a reference that is not a file, or if no thread can be
-    /// spawned.
+    /// flight. Nothing is started for a reference that is not a file.
     pub fn start(&mut self, reference: String) {
         self.discard();
         let Some(path) = image::file_path(&reference).map(PathBuf::from) else {
             return;
         };
         let target = path.clone();
-        let spawned = std::thread::Builder::new()
-            .name("rotrack-prefetch".into())
-            .spawn(move || speculate(&target));
-        match spawned {
-            Ok(handle) => {
-                self.stats.started += 1;
-                self.guess = Some(Guess {
-                    reference,
-                    path,
-                    handle,
-                });
-            }
-            Err(e) => tracing::debug!("prefetch: cannot spawn a thread: {e}"),
-        }
+        let (tx, done) = mpsc::sync_channel(1);
+        rayon::spawn(move || {
+            // A decoder panic must not abort the pool: it is a failed guess, and the normal
+            // load then reports the frame's error.
+            let d = std::panic::catch_unwind(|| speculate(&target))
+                .ok()
+                .flatten();
+            let _ = tx.send(d);
+        });
+        self.stats.started += 1;
+        self.guess = Some(Guess {
+            reference,
+            path,
+            done,
+            outcome: None,
+        });
     }
 
     /// Drops the guess in flight, if any (its thread finishes on its own and is not waited for).
@@ -175,8 +205,8 @@ impl Prefetch {
     }
 
     /// Whether a guess is in flight and its decode has finished (successfully or not).
-    pub fn is_ready(&self) -> bool {
-        self.guess.as_ref().is_some_and(|g| g.handle.is_finished())
+    pub fn is_ready(&mut self) -> bool {
+        self.guess.as_mut().is_some_and(Guess::poll)
     }
 
     /// The frame for `requested` if it is the verified guess; waits for the guess's decode if it
@@ -195,9 +225,9 @@ impl Prefetch {
             );
             return None;
         }
-        let verified = guess.handle.join().ok().flatten().filter(|d| {
-            identity(&guess.path) == Some(d.identity)
-                && std::fs::read(&guess.path).is_ok_and(|b| b == d.bytes)
+        let path = guess.path.clone();
+        let verified = guess.wait().filter(|d| {
+            identity(&path) == Some(d.identity) && std::fs::read(&path).is_ok_and(|b| b == d.bytes)
         });
         match verified {
             Some(d) => {
@@ -318,7 +348,7 @@ mod tests {
         (p, r)
     }
 
-    fn wait_ready(p: &Prefetch) {
+    fn wait_ready(p: &mut Prefetch) {
         // A safety limit only: the checks below do not depend on how long the decode takes.
         for _ in 0..6000 {
             if p.is_ready() {
@@ -365,7 +395,7 @@ mod tests {
         let (path, r) = png(d.path(), "0001.png", 50);
         let mut p = Prefetch::new();
         p.start(r.clone());
-        wait_ready(&p);
+        wait_ready(&mut p);
         png(d.path(), "0001.png", 200);
         assert_eq!(p.take(&r), None);
         assert_eq!(p.stats().unusable, 1);
@@ -373,7 +403,7 @@ mod tests {
         // Same length and modification time, different bytes: still refused.
         let original = std::fs::read(&path).unwrap();
         p.start(r.clone());
-        wait_ready(&p);
+        wait_ready(&mut p);
         let mtime = std::fs::metadata(&path).unwrap().modified().unwrap();
         let mut changed = original.clone();
         let last = changed.len() - 1;
@@ -399,7 +429,7 @@ mod tests {
         assert_eq!(p.take(&r), None);
         std::fs::write(d.path().join("0002.png"), b"not a png").unwrap();
         p.start(r.clone());
-        wait_ready(&p);
+        wait_ready(&mut p);
         png(d.path(), "0002.png", 9);
         assert_eq!(p.take(&r), None);
         assert_eq!(
@@ -433,7 +463,7 @@ mod tests {
         for (k, r) in refs.iter().enumerate() {
             p.start(r.clone());
             // Reading a FIFO nobody writes to would block: the guess must finish without reading.
-            wait_ready(&p);
+            wait_ready(&mut p);
             assert_eq!(p.take(r), None);
             assert_eq!(p.stats().unusable, k as u64 + 1);
         }

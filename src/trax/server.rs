@@ -7,9 +7,9 @@
 //! session with a reason), and the objects of a multi-object session are updated in parallel with
 //! rayon. `rotrack serve` makes that thread rayon's worker 0, so a frame is read, tracked and
 //! answered without waking another thread ([`crate::trax::transport::stdio`]). A reply in
-//! progress is always finished before a shutdown is honoured. With [`Config::prefetch`], once a
-//! frame's replies are written the predicted next frame decodes on its own thread while the client
-//! works on them (see [`prefetch`]).
+//! progress is always finished before a shutdown is honoured. With [`Config::prefetch`], as soon
+//! as a frame is in hand the predicted next frame decodes as a job on the same rayon pool, beside
+//! this frame's trackers and on through the client's turn (see [`prefetch`]).
 
 use crate::geometry::RotatedRect;
 use crate::imaging::Planar;
@@ -63,8 +63,8 @@ pub struct Config {
     pub output: Option<OutputKind>,
     /// Longest accepted input line.
     pub max_line: usize,
-    /// Decode the predicted next frame (consecutive file numbering) between the current frame's
-    /// replies and the next request; a guess is used only when verified, so results are the same
+    /// Decode the predicted next frame (consecutive file numbering) from the moment the current
+    /// frame is in hand; a guess is used only when verified, so results are the same
     /// either way.
     pub prefetch: bool,
     /// Frames with fewer pixels than this start no guess (0, the default: every frame). On a
@@ -269,8 +269,6 @@ struct Session<F> {
     pending: Vec<Pending>,
     /// The guess for the next frame; `None` when prefetching is off.
     prefetch: Option<Prefetch>,
-    /// The next frame's predicted reference, started once the current frame's replies are out.
-    next: Option<String>,
 }
 
 enum Step {
@@ -337,7 +335,6 @@ where
         objects: Vec::new(),
         pending: Vec::new(),
         prefetch,
-        next: None,
     };
     tokio::pin!(shutdown);
     let outcome = loop {
@@ -381,7 +378,6 @@ where
                 if let Some(o) = gone {
                     break o;
                 }
-                session.start_guess();
             }
             Err(f) => break fail(&mut writer, f).await,
         }
@@ -529,14 +525,6 @@ impl<F: TrackerFactory> Session<F> {
         })
     }
 
-    /// Starts decoding the guessed next frame, if any: after the replies are written, so that
-    /// it runs while the client works on them rather than beside this frame's trackers.
-    fn start_guess(&mut self) {
-        if let (Some(p), Some(next)) = (&mut self.prefetch, self.next.take()) {
-            p.start(next);
-        }
-    }
-
     /// Loads the frame, starts the new objects and updates the others (in parallel); returns one
     /// `state` per object, old objects first.
     fn track(&mut self, img: String, new: Vec<Pending>) -> Result<Vec<Message>, Fail> {
@@ -551,8 +539,7 @@ impl<F: TrackerFactory> Session<F> {
             code: exit::TRACKER,
             reason: "the tracker panicked".into(),
         })?;
-        let (objects, estimates, next) = result?;
-        self.next = next;
+        let (objects, estimates) = result?;
         let replies = objects
             .iter()
             .zip(&estimates)
@@ -572,10 +559,10 @@ impl<F: TrackerFactory> Session<F> {
     }
 }
 
-type StepResult = Result<(Vec<Object>, Vec<Estimate>, Option<String>), Fail>;
+type StepResult = Result<(Vec<Object>, Vec<Estimate>), Fail>;
 
-/// The blocking part of a frame: decode (or take the verified guess), create, initialise/update;
-/// also returns the next frame's predicted reference when it should be guessed.
+/// The blocking part of a frame: decode (or take the verified guess), start the guess of the next
+/// frame, create, initialise/update.
 fn step<F: TrackerFactory>(
     mut objects: Vec<Object>,
     new: Vec<Pending>,
@@ -584,15 +571,18 @@ fn step<F: TrackerFactory>(
     prefetch: Option<&mut Prefetch>,
     min_pixels: usize,
 ) -> StepResult {
-    let guessing = prefetch.is_some();
-    let frame: Planar = match prefetch.and_then(|p| p.take(img)) {
+    let mut prefetch = prefetch;
+    let frame: Planar = match prefetch.as_mut().and_then(|p| p.take(img)) {
         Some(f) => f,
         None => image::load(img).map_err(|e| input(format!("bad frame: {e}")))?,
     };
     let (_, h, w) = frame.dim();
-    let next = (guessing && h * w >= min_pixels)
-        .then(|| prefetch::predict_next(img))
-        .flatten();
+    if let (Some(p), Some(next)) = (
+        prefetch.filter(|_| h * w >= min_pixels),
+        prefetch::predict_next(img),
+    ) {
+        p.start(next);
+    }
     let old = objects.len();
     let mut targets = Vec::with_capacity(new.len());
     for p in new {
@@ -611,7 +601,7 @@ fn step<F: TrackerFactory>(
         })
         .collect();
     let estimates = results.into_iter().collect::<Result<Vec<_>, _>>()?;
-    Ok((objects, estimates, next))
+    Ok((objects, estimates))
 }
 
 #[cfg(test)]
