@@ -13,7 +13,7 @@ use rotrack::features::{FeatureConfig, FeatureExtractor, HandCrafted};
 use rotrack::fourier::{C32, CorrelationFilter, Fft2, find_peak, gaussian_label};
 use rotrack::imaging::Planar;
 use rotrack::imaging::decode::{from_bytes, to_planar};
-use rotrack::imaging::warp::{Warp, sample_into};
+use rotrack::imaging::warp::{Border, Warp, sample_into};
 use rotrack::synth::{SynthConfig, generate};
 use rotrack::tracking::sampling::Resampler;
 
@@ -98,9 +98,16 @@ fn sampling_and_features(c: &mut Criterion) {
     };
     let mut patch = Planar::zeros((3, PATCH, PATCH));
     g.bench_function("sample_into_3x144x144", |b| {
-        b.iter(|| sample_into(black_box(frame.view()), &warp, &mut patch))
+        b.iter(|| {
+            sample_into(
+                black_box(frame.view()),
+                &warp,
+                Border::Replicate,
+                &mut patch,
+            )
+        })
     });
-    sample_into(frame.view(), &warp, &mut patch);
+    sample_into(frame.view(), &warp, Border::Replicate, &mut patch);
     let mut fhog = Fhog::new(4);
     let mut out = ndarray::Array3::zeros((fhog.channels(), GRID, GRID));
     g.bench_function("fhog_144x144", |b| {

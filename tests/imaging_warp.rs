@@ -1,9 +1,9 @@
 //! Rotated, scaled sampling: identity, exactness on linear images, 90° turns, round trips,
-//! the sub-pixel centre convention and replicated borders.
+//! the sub-pixel centre convention, replicated borders and the constant border.
 
 use ndarray::{Array3, s};
 use rotrack::imaging::Planar;
-use rotrack::imaging::warp::{Warp, sample_into};
+use rotrack::imaging::warp::{Border, Warp, sample_into};
 
 /// A deterministic textured frame.
 fn textured(ch: usize, h: usize, w: usize) -> Planar {
@@ -32,6 +32,7 @@ fn identity_warp_reproduces_the_frame_exactly() {
             angle: 0.0,
             scale: 1.0,
         },
+        Border::Replicate,
         &mut out,
     );
     assert_eq!(out, f);
@@ -58,7 +59,7 @@ fn bilinear_sampling_is_exact_on_a_linear_image_for_any_angle_and_scale() {
             scale,
         };
         let mut out = Planar::zeros((1, 15, 20));
-        sample_into(f.view(), &w, &mut out);
+        sample_into(f.view(), &w, Border::Replicate, &mut out);
         let (sn, cs) = angle.sin_cos();
         for i in 0..15 {
             for j in 0..20 {
@@ -86,7 +87,7 @@ fn rotation_by_90_degrees_is_a_transpose_and_flip() {
         angle: std::f64::consts::FRAC_PI_2,
         scale: 1.0,
     };
-    sample_into(f.view(), &warp, &mut out);
+    sample_into(f.view(), &warp, Border::Replicate, &mut out);
     for c in 0..2 {
         for i in 0..w {
             for j in 0..h {
@@ -112,6 +113,7 @@ fn rotating_then_rotating_back_round_trips_the_interior() {
             angle: theta,
             scale: 1.0,
         },
+        Border::Replicate,
         &mut rotated,
     );
     let mut back = Planar::zeros((1, 64, 64));
@@ -123,6 +125,7 @@ fn rotating_then_rotating_back_round_trips_the_interior() {
             angle: -theta,
             scale: 1.0,
         },
+        Border::Replicate,
         &mut back,
     );
     let (mut max, mut sum, mut n) = (0f32, 0f32, 0);
@@ -148,6 +151,7 @@ fn rotating_then_rotating_back_round_trips_the_interior() {
             angle: -theta + 0.2,
             scale: 1.0,
         },
+        Border::Replicate,
         &mut back,
     );
     let wrong: f32 = (8..56)
@@ -169,6 +173,7 @@ fn sub_pixel_centre_averages_neighbours() {
             angle: 0.0,
             scale: 1.0,
         },
+        Border::Replicate,
         &mut out,
     );
     assert_eq!(out[[0, 0, 0]], (f[[0, 2, 3]] + f[[0, 2, 4]]) / 2.0);
@@ -180,6 +185,7 @@ fn sub_pixel_centre_averages_neighbours() {
             angle: 0.0,
             scale: 1.0,
         },
+        Border::Replicate,
         &mut out,
     );
     assert_eq!(out[[0, 0, 0]], (f[[0, 4, 3]] + f[[0, 5, 3]]) / 2.0);
@@ -193,6 +199,7 @@ fn sub_pixel_centre_averages_neighbours() {
             angle: 0.0,
             scale: 1.0,
         },
+        Border::Replicate,
         &mut two,
     );
     assert_eq!(two[[0, 0, 0]], (f[[0, 2, 2]] + f[[0, 2, 3]]) / 2.0);
@@ -211,6 +218,7 @@ fn outside_the_frame_replicates_the_border() {
             angle: 0.0,
             scale: 1.0,
         },
+        Border::Replicate,
         &mut out,
     );
     for c in 0..3 {
@@ -227,6 +235,7 @@ fn outside_the_frame_replicates_the_border() {
             angle: 0.4,
             scale: 2.0,
         },
+        Border::Replicate,
         &mut out,
     );
     assert!(
@@ -249,18 +258,28 @@ fn non_contiguous_views_and_odd_inputs_are_handled() {
         scale: 0.9,
     };
     let (mut a, mut b) = (Planar::zeros((3, 7, 7)), Planar::zeros((3, 7, 7)));
-    sample_into(view, &w, &mut a);
-    sample_into(owned.view(), &w, &mut b);
+    sample_into(view, &w, Border::Replicate, &mut a);
+    sample_into(owned.view(), &w, Border::Replicate, &mut b);
     assert_eq!(a, b);
     // Non-finite warps and empty frames give zeros; a 1-channel frame fills 3 output channels.
-    sample_into(owned.view(), &Warp { cx: f64::NAN, ..w }, &mut a);
+    sample_into(
+        owned.view(),
+        &Warp { cx: f64::NAN, ..w },
+        Border::Replicate,
+        &mut a,
+    );
     assert!(a.iter().all(|v| *v == 0.0));
-    sample_into(Planar::zeros((3, 0, 4)).view(), &w, &mut a);
+    sample_into(
+        Planar::zeros((3, 0, 4)).view(),
+        &w,
+        Border::Replicate,
+        &mut a,
+    );
     assert!(a.iter().all(|v| *v == 0.0));
     let grey = owned.slice(s![0..1, .., ..]).to_owned();
-    sample_into(grey.view(), &w, &mut a);
+    sample_into(grey.view(), &w, Border::Replicate, &mut a);
     let mut one = Planar::zeros((1, 7, 7));
-    sample_into(grey.view(), &w, &mut one);
+    sample_into(grey.view(), &w, Border::Replicate, &mut one);
     for c in 0..3 {
         assert_eq!(a.slice(s![c, .., ..]), one.slice(s![0, .., ..]));
     }
@@ -292,6 +311,7 @@ fn extreme_finite_warps_read_only_frame_pixels() {
                     angle,
                     scale,
                 },
+                Border::Replicate,
                 &mut out,
             );
             assert!(
@@ -302,4 +322,60 @@ fn extreme_finite_warps_read_only_frame_pixels() {
             );
         }
     }
+}
+
+#[test]
+fn a_constant_border_changes_only_samples_whose_taps_leave_the_frame() {
+    let f = textured(3, 40, 50);
+    let fill = [-7.0, 300.0, 1.5];
+    for (cx, cy, angle, scale) in [
+        (25.0, 20.0, 0.0, 1.0),
+        (3.2, 4.7, 0.4, 1.3),
+        (48.0, 38.5, -2.2, 0.8),
+        (-20.0, 15.0, 1.0, 1.0),
+        (25.0, 20.0, std::f64::consts::FRAC_PI_2, 2.5),
+    ] {
+        let w = Warp {
+            cx,
+            cy,
+            angle,
+            scale,
+        };
+        let (mut rep, mut con) = (Planar::zeros((3, 31, 29)), Planar::zeros((3, 31, 29)));
+        sample_into(f.view(), &w, Border::Replicate, &mut rep);
+        sample_into(f.view(), &w, Border::Constant(fill), &mut con);
+        let (s, c) = angle.sin_cos();
+        for i in 0..31 {
+            for j in 0..29 {
+                let (u, v) = ((j as f64 - 14.0) * scale, (i as f64 - 15.0) * scale);
+                let (x, y) = (cx + c * u - s * v, cy + s * u + c * v);
+                // Away from the edges by a margin, so that rounding of the position cannot matter.
+                let inside = x > 1e-6 && y > 1e-6 && x < 49.0 - 1e-6 && y < 39.0 - 1e-6;
+                let outside = x < -1.0 - 1e-6 || y < -1.0 - 1e-6 || x > 50.0 || y > 40.0;
+                for k in 0..3 {
+                    if inside {
+                        assert_eq!(con[[k, i, j]], rep[[k, i, j]], "{w:?} ({i}, {j})");
+                    } else if outside {
+                        assert_eq!(con[[k, i, j]], fill[k], "{w:?} ({i}, {j})");
+                    } else {
+                        // Straddling: a blend of frame pixels and the fill, so between them.
+                        let (lo, hi) = (fill[k].min(0.0), fill[k].max(255.0));
+                        assert!((lo..=hi).contains(&con[[k, i, j]]), "{w:?} ({i}, {j})");
+                    }
+                }
+            }
+        }
+    }
+    // A grey frame into three channels: the extra channels repeat the sampled one.
+    let g = textured(1, 10, 10);
+    let mut out = Planar::zeros((3, 8, 8));
+    let w = Warp {
+        cx: 0.0,
+        cy: 0.0,
+        angle: 0.3,
+        scale: 1.0,
+    };
+    sample_into(g.view(), &w, Border::Constant([5.0; 3]), &mut out);
+    assert_eq!(out.slice(s![0, .., ..]), out.slice(s![2, .., ..]));
+    assert_eq!(out[[0, 0, 0]], 5.0);
 }

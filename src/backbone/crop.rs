@@ -1,33 +1,45 @@
 //! Square, optionally rotated context crops for the networks: bilinear sampling, a constant
 //! per-channel fill outside the frame, and the channel order the networks expect.
 
+use crate::imaging::warp::{self, Border, Warp};
 use crate::tracking::nano::ChannelOrder;
-use ndarray::{Array3, ArrayView3};
-
-impl ChannelOrder {
-    /// Source frame channel for each of the 3 network channels, given the frame's channel count.
-    fn sources(self, frame_channels: usize) -> [usize; 3] {
-        match (frame_channels, self) {
-            (0..=2, _) => [0, 0, 0],
-            (_, ChannelOrder::Rgb) => [0, 1, 2],
-            (_, ChannelOrder::Bgr) => [2, 1, 0],
-        }
-    }
-}
+use ndarray::{Array3, ArrayView3, s};
 
 /// Per-channel mean of a frame (RGB order; a grey frame gives its mean three times).
 pub fn channel_mean(frame: ArrayView3<f32>) -> [f32; 3] {
     let c = frame.dim().0;
     let mut m = [0.0f32; 3];
+    if c == 0 {
+        return m;
+    }
+    let contiguous = frame.as_standard_layout();
+    let Some(pixels) = contiguous.as_slice() else {
+        return m;
+    };
+    let plane = pixels.len() / c;
     for (k, v) in m.iter_mut().enumerate() {
-        if c == 0 {
-            break;
-        }
-        let ch = frame.index_axis(ndarray::Axis(0), k.min(c - 1));
-        let n = ch.len().max(1) as f64;
-        *v = (ch.iter().map(|&x| x as f64).sum::<f64>() / n) as f32;
+        let ch = &pixels[k.min(c - 1) * plane..][..plane];
+        *v = (sum(ch) / plane.max(1) as f64) as f32;
     }
     m
+}
+
+/// The sum of `x`: eight f32 lanes (so the loop vectorises) over blocks of 4096 values, each
+/// block's total added in f64. Exact for 8-bit pixel values (a lane adds at most 512 of them).
+fn sum(x: &[f32]) -> f64 {
+    x.chunks(4096)
+        .map(|block| {
+            let mut lanes = [0.0f32; 8];
+            let mut groups = block.chunks_exact(8);
+            for g in &mut groups {
+                for (l, v) in lanes.iter_mut().zip(g) {
+                    *l += v;
+                }
+            }
+            let tail: f64 = groups.remainder().iter().map(|&v| v as f64).sum();
+            lanes.iter().map(|&l| l as f64).sum::<f64>() + tail
+        })
+        .sum()
 }
 
 /// Where a square crop comes from: centre, side length in frame pixels, rotation (radians).
@@ -41,11 +53,8 @@ pub struct CropSpec {
 
 /// Fills `out` (shape `(3, N, N)`) with the crop: `out[k, i, j]` is channel `order[k]` of `frame`
 /// bilinearly sampled at `(cx, cy) + R(angle)·((j − (N−1)/2)·s, (i − (N−1)/2)·s)`, `s = side / N`,
-/// where pixels outside the frame take the value `fill` (given in RGB order).
-///
-/// Works on the raw slices (a frame not in standard layout is copied once): samples whose four
-/// taps are inside the frame skip the per-tap bounds test; the arithmetic and its order are the
-/// same on both paths, so the result does not depend on which path a sample takes.
+/// where taps outside the frame read `fill` (given in RGB order): [`warp::sample_into`] with a
+/// constant border, the planes then put in the network's order.
 pub fn crop_into(
     frame: ArrayView3<f32>,
     spec: &CropSpec,
@@ -54,94 +63,24 @@ pub fn crop_into(
     out: &mut Array3<f32>,
 ) {
     let (fc, fh, fw) = frame.dim();
-    let (_, oh, ow) = out.dim();
-    let src = order.sources(fc);
-    let fill_net = match order {
-        ChannelOrder::Rgb => fill,
-        ChannelOrder::Bgr => [fill[2], fill[1], fill[0]],
-    };
-    if fc == 0
-        || fh == 0
-        || fw == 0
-        || !(spec.side.is_finite() && spec.cx.is_finite() && spec.cy.is_finite())
-    {
-        for (k, mut plane) in out.outer_iter_mut().enumerate() {
-            plane.fill(fill_net[k.min(2)]);
+    let ow = out.dim().2;
+    let finite = spec.side.is_finite() && spec.cx.is_finite() && spec.cy.is_finite();
+    if fc == 0 || fh == 0 || fw == 0 || !finite {
+        for (mut plane, v) in out.outer_iter_mut().zip(fill) {
+            plane.fill(v);
         }
-        return;
+    } else {
+        let w = Warp {
+            cx: spec.cx,
+            cy: spec.cy,
+            angle: spec.angle,
+            scale: spec.side / ow.max(1) as f64,
+        };
+        warp::sample_into(frame, &w, Border::Constant(fill), out);
     }
-    let contiguous = frame.as_standard_layout();
-    let Some(pixels) = contiguous.as_slice() else {
-        return;
-    };
-    let plane_len = fh * fw;
-    let planes = src.map(|c| &pixels[c * plane_len..(c + 1) * plane_len]);
-    let out_plane = oh * ow;
-    // `out` is always an owned standard-layout array here (the tracker's buffers).
-    let Some(dst) = out.as_slice_mut() else {
-        return;
-    };
-    if dst.len() < 3 * out_plane {
-        return;
-    }
-    let (d0, rest) = dst.split_at_mut(out_plane);
-    let (d1, d2) = rest.split_at_mut(out_plane);
-    let dsts = [d0, d1, &mut d2[..out_plane]];
-    let scale = spec.side / ow.max(1) as f64;
-    let (s, c) = spec.angle.sin_cos();
-    let (ox, oy) = ((ow as f64 - 1.0) / 2.0, (oh as f64 - 1.0) / 2.0);
-    let (w, h) = (fw as i64, fh as i64);
-    for i in 0..oh {
-        let v = (i as f64 - oy) * scale;
-        for j in 0..ow {
-            let u = (j as f64 - ox) * scale;
-            let x = spec.cx + c * u - s * v;
-            let y = spec.cy + s * u + c * v;
-            let (xf, yf) = (x.floor(), y.floor());
-            let (ax, ay) = ((x - xf) as f32, (y - yf) as f32);
-            let o = i * ow + j;
-            // Far outside the frame (also guards the integer conversion).
-            if xf < -1.0 || yf < -1.0 || xf > fw as f64 || yf > fh as f64 {
-                for k in 0..3 {
-                    dsts[k][o] = fill_net[k];
-                }
-                continue;
-            }
-            let (x0, y0) = (xf as i64, yf as i64);
-            let weights = [
-                (1.0 - ax) * (1.0 - ay),
-                ax * (1.0 - ay),
-                (1.0 - ax) * ay,
-                ax * ay,
-            ];
-            if x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h {
-                let base = y0 as usize * fw + x0 as usize;
-                let taps = [base, base + 1, base + fw, base + fw + 1];
-                for k in 0..3 {
-                    let p = planes[k];
-                    let mut acc = 0.0f32;
-                    for (&t, &wt) in taps.iter().zip(&weights) {
-                        acc += wt * p[t];
-                    }
-                    dsts[k][o] = acc;
-                }
-                continue;
-            }
-            let inside = |xx: i64, yy: i64| xx >= 0 && yy >= 0 && xx < w && yy < h;
-            let corners = [(x0, y0), (x0 + 1, y0), (x0, y0 + 1), (x0 + 1, y0 + 1)];
-            for k in 0..3 {
-                let mut acc = 0.0f32;
-                for (&(xx, yy), &wt) in corners.iter().zip(&weights) {
-                    let val = if inside(xx, yy) {
-                        planes[k][yy as usize * fw + xx as usize]
-                    } else {
-                        fill_net[k]
-                    };
-                    acc += wt * val;
-                }
-                dsts[k][o] = acc;
-            }
-        }
+    if order == ChannelOrder::Bgr && out.dim().0 >= 3 {
+        let (r, b) = out.multi_slice_mut((s![0, .., ..], s![2, .., ..]));
+        ndarray::Zip::from(r).and(b).for_each(std::mem::swap);
     }
 }
 
@@ -202,7 +141,8 @@ mod tests {
         assert!((out[[1, 0, 2]] - frame[[0, 2, 4]]).abs() < 1e-4);
     }
 
-    /// The crop written the plain way (ndarray indexing, a bounds test per tap).
+    /// The crop written the plain way (ndarray indexing, a bounds test per tap, the sampler's
+    /// lerp arithmetic).
     fn crop_reference(
         frame: ArrayView3<f32>,
         spec: &CropSpec,
@@ -212,10 +152,15 @@ mod tests {
     ) {
         let (fc, fh, fw) = frame.dim();
         let (_, oh, ow) = out.dim();
-        let src = order.sources(fc);
-        let fill_net = match order {
-            ChannelOrder::Rgb => fill,
-            ChannelOrder::Bgr => [fill[2], fill[1], fill[0]],
+        let src = match (fc, order) {
+            (1, _) => [0, 0, 0],
+            (_, ChannelOrder::Rgb) => [0, 1, 2],
+            (_, ChannelOrder::Bgr) => [2, 1, 0],
+        };
+        let fill_net = match (fc, order) {
+            (1, _) => [fill[0]; 3],
+            (_, ChannelOrder::Rgb) => fill,
+            (_, ChannelOrder::Bgr) => [fill[2], fill[1], fill[0]],
         };
         let scale = spec.side / ow as f64;
         let (s, c) = spec.angle.sin_cos();
@@ -226,34 +171,20 @@ mod tests {
                 let (x, y) = (spec.cx + c * u - s * v, spec.cy + s * u + c * v);
                 let (xf, yf) = (x.floor(), y.floor());
                 let (ax, ay) = ((x - xf) as f32, (y - yf) as f32);
-                let weights = [
-                    (1.0 - ax) * (1.0 - ay),
-                    ax * (1.0 - ay),
-                    (1.0 - ax) * ay,
-                    ax * ay,
-                ];
-                let corners = [
-                    (xf, yf),
-                    (xf + 1.0, yf),
-                    (xf, yf + 1.0),
-                    (xf + 1.0, yf + 1.0),
-                ];
                 for k in 0..3 {
-                    let mut acc = 0.0f32;
-                    for (&(xx, yy), &wt) in corners.iter().zip(&weights) {
+                    let at = |xx: f64, yy: f64| {
                         let inside = xx >= 0.0 && yy >= 0.0 && xx < fw as f64 && yy < fh as f64;
-                        acc += wt
-                            * if inside {
-                                frame[[src[k], yy as usize, xx as usize]]
-                            } else {
-                                fill_net[k]
-                            };
-                    }
-                    out[[k, i, j]] = if xf < -1.0 || yf < -1.0 || xf > fw as f64 || yf > fh as f64 {
-                        fill_net[k]
-                    } else {
-                        acc
+                        if inside {
+                            frame[[src[k], yy as usize, xx as usize]]
+                        } else {
+                            fill_net[k]
+                        }
                     };
+                    let (a, b) = (at(xf, yf), at(xf + 1.0, yf));
+                    let (cc, d) = (at(xf, yf + 1.0), at(xf + 1.0, yf + 1.0));
+                    let top = ax.mul_add(b - a, a);
+                    let bot = ax.mul_add(d - cc, cc);
+                    out[[k, i, j]] = ay.mul_add(bot - top, top);
                 }
             }
         }

@@ -1,4 +1,5 @@
-//! Rotated, scaled bilinear sampling of a patch into a fixed grid, with replicated borders.
+//! Rotated, scaled bilinear sampling of a patch into a fixed grid, with replicated borders or a
+//! constant colour outside the frame.
 
 use super::Planar;
 use ndarray::ArrayView3;
@@ -15,6 +16,16 @@ pub struct Warp {
     pub scale: f64,
 }
 
+/// What a sample takes where its bilinear taps fall outside the frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Border {
+    /// The nearest border pixel (the hand-crafted trackers' windows).
+    Replicate,
+    /// A constant per output channel (the learned tracker's crops: a mean colour); taps outside
+    /// the frame read it, so a sample straddling the border blends pixels and the constant.
+    Constant([f32; 3]),
+}
+
 /// Output columns whose bilinear taps are computed together.
 const BLOCK: usize = 32;
 
@@ -24,10 +35,15 @@ type Taps<'a> = (&'a [usize], &'a [(usize, usize)], &'a [(f32, f32)]);
 
 /// Fills `out` (shape `(channels, H, W)`) so that `out[c, i, j]` is `frame[c]` sampled bilinearly at
 /// `(cx, cy) + R(angle) · ((j - (W-1)/2) · scale, (i - (H-1)/2) · scale)`,
-/// replicating the border pixels outside the frame. `out` normally has the frame's channel count;
-/// extra output channels repeat the frame's last channel. An empty frame or a non-finite warp gives
+/// with taps outside the frame as `border` says. `out` normally has the frame's channel count;
+/// extra output channels repeat the last sampled one. An empty frame or a non-finite warp gives
 /// zeros.
-pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
+///
+/// Every sample is computed with replicated borders first; with [`Border::Constant`] the columns
+/// of a row whose taps may leave the frame (an interval found per row, widened by a column on
+/// each side against rounding) are then recomputed with the constant. Inside the frame both give
+/// the same bits.
+pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, border: Border, out: &mut Planar) {
     let (ch, fh, fw) = frame.dim();
     let (oc, oh, ow) = out.dim();
     let finite = [warp.cx, warp.cy, warp.angle, warp.scale]
@@ -102,6 +118,20 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
                 }
             }
         }
+        if let Border::Constant(fill) = border {
+            let (lo, hi) = inside_columns((x_row, y_row), (dxj, dyj), (maxx, maxy), ow);
+            for j in (0..lo).chain(hi..ow) {
+                let (x, y) = (x_row + j as f64 * dxj, y_row + j as f64 * dyj);
+                for (k, (p, d)) in src
+                    .chunks_exact(fplane)
+                    .zip(dst.chunks_exact_mut(oplane))
+                    .take(used)
+                    .enumerate()
+                {
+                    d[i * ow + j] = constant_sample(p, fw, (x, y), (maxx, maxy), fill[k.min(2)]);
+                }
+            }
+        }
     }
     if oc > used {
         let (filled, rest) = dst.split_at_mut(used * oplane);
@@ -110,6 +140,61 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, out: &mut Planar) {
             plane.copy_from_slice(last);
         }
     }
+}
+
+/// The columns `lo..hi` of a row starting at `(x, y)` and stepping `(dx, dy)` whose sample point
+/// lies in `[0, maxx] × [0, maxy]` for certain: the exact interval shrunk by one column on each
+/// side, so rounding can only send a column to the slower constant-border path, where an inside
+/// sample gets the same value.
+fn inside_columns(
+    (x, y): (f64, f64),
+    (dx, dy): (f64, f64),
+    (maxx, maxy): (f64, f64),
+    ow: usize,
+) -> (usize, usize) {
+    let mut range = (f64::NEG_INFINITY, f64::INFINITY);
+    for (p, d, max) in [(x, dx, maxx), (y, dy, maxy)] {
+        if d == 0.0 {
+            if !(0.0..=max).contains(&p) {
+                return (0, 0);
+            }
+        } else {
+            let (a, b) = ((0.0 - p) / d, (max - p) / d);
+            range = (range.0.max(a.min(b)), range.1.min(a.max(b)));
+        }
+    }
+    let lo = (range.0.ceil() + 1.0).clamp(0.0, ow as f64) as usize;
+    let hi = (range.1.floor()).clamp(0.0, ow as f64) as usize;
+    if lo < hi { (lo, hi) } else { (0, 0) }
+}
+
+/// One plane's bilinear value at `(x, y)` with every tap outside `[0, maxx] × [0, maxy]` reading
+/// `fill`; the same arithmetic as [`lerp`].
+fn constant_sample(
+    p: &[f32],
+    fw: usize,
+    (x, y): (f64, f64),
+    (maxx, maxy): (f64, f64),
+    fill: f32,
+) -> f32 {
+    let (x0, y0) = (x.floor(), y.floor());
+    // Both columns (or both rows) of taps outside; also keeps huge values from the conversion.
+    if !(x0 >= -1.0 && y0 >= -1.0 && x0 <= maxx && y0 <= maxy) {
+        return fill;
+    }
+    let (ax, ay) = ((x - x0) as f32, (y - y0) as f32);
+    let at = |xx: f64, yy: f64| {
+        if xx >= 0.0 && yy >= 0.0 && xx <= maxx && yy <= maxy {
+            p[yy as usize * fw + xx as usize]
+        } else {
+            fill
+        }
+    };
+    let (a, b) = (at(x0, y0), at(x0 + 1.0, y0));
+    let (c, d) = (at(x0, y0 + 1.0), at(x0 + 1.0, y0 + 1.0));
+    let top = ax.mul_add(b - a, a);
+    let bot = ax.mul_add(d - c, c);
+    ay.mul_add(bot - top, top)
 }
 
 /// Bilinear values of `C` planes of one frame at a block's taps (`base`, `step`, `frac` as in

@@ -8,7 +8,7 @@ use crate::features::{FeatureExtractor, OrientationBins};
 use crate::fourier::{C32, Fft2, smooth_size};
 use crate::geometry::Point;
 use crate::imaging::Planar;
-use crate::imaging::warp::{Warp, sample_into};
+use crate::imaging::warp::{Border, Warp, sample_into};
 
 /// Smallest feature grid side.
 const MIN_CELLS: usize = 8;
@@ -191,7 +191,7 @@ impl Sampler {
             angle,
             scale: self.base_scale * scale,
         };
-        sample_into(frame.view(), &warp, &mut self.patch);
+        sample_into(frame.view(), &warp, Border::Replicate, &mut self.patch);
     }
 
     /// [`features`](Self::features), with `beside` run on the sampled patch in parallel with the
