@@ -62,7 +62,20 @@
 //! - measured and not kept: a batch-5 head plan (bit-identical, the head's `Reshape` batch of 1
 //!   turned into 0) took 14.0 ms against 8.9 ms for five single runs, batch 2 6.2 against 3.3;
 //!   S without its passes (`scales.passes = false`, size hypotheses on one pass) lost robustness
-//!   (235 zero-overlap frames against 151; `nano-dr` 190).
+//!   then (235 zero-overlap frames against 151; `nano-dr` 190), with the `configv2.yaml`
+//!   constants and R's penalty 0.5.
+//!
+//! # Since (2026-12-18)
+//!
+//! With the presets' present constants, S as size hypotheses measured better and is in the
+//! presets: `rotrack bench`, 20 sequences, `--mode both`, AUC / failures / FPS, and the 7
+//! polygon-annotated (mean IoU): `nano-dsr` 0.667 / 4 / 35 / 0.698 with passes, 0.670 / 2 / 65 /
+//! 0.703 without; `nano-ds` 0.699 / 2 / 46 → 0.699 / 3 / 124. So `nano-dsr` is 1 backbone and 5
+//! head passes a frame. The crop now goes through [`crate::imaging::warp::sample_into`] with a
+//! constant border, and the frame mean is vectorised: `nano` tracker time on one thread (Dog1 +
+//! MotorRolling, three alternating rounds) 7.59 / 7.63 / 7.27 → 7.22 / 6.90 / 6.78 ms; `perf` on
+//! Dog1: crop and mean 11.8 % → 5.5 % of a frame, tract's depthwise convolutions 38 %, its matrix
+//! products about 25 %.
 
 pub mod crop;
 pub mod nano;

@@ -219,8 +219,13 @@ pub fn preset(name: &str) -> Option<NanoParams> {
         ..NanoParams::default()
     };
     let d = Some(DisplacementParams::default());
+    // S as size hypotheses on the one search pass (`scales.passes` off). `rotrack bench`, 20 dev
+    // sequences, `--mode both` (AUC / failures / FPS) and the 7 polygon-annotated (mean IoU), with
+    // passes / without: `nano-dsr` 0.667 / 4 / 35 / 0.698 → 0.670 / 2 / 65 / 0.703; `nano-ds`
+    // 0.699 / 2 / 46 → 0.699 / 3 / 124.
     let s = ScaleParams {
         count: 3,
+        passes: false,
         ..ScaleParams::default()
     };
     // R gated by confidence (measurements under `RotationParams::min_score`).
