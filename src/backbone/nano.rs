@@ -217,7 +217,11 @@ fn search_then_heads(
             }
         }
     };
-    let mut workers = workers(lanes, crops, total);
+    // No more lanes than passes that can run at once (the search passes, or the heads after the
+    // first of them): a second lane for a head that must wait for the one search pass only
+    // moves it to another core (`nano` on two threads, Dog1 + MotorRolling: 8.9–9.6 ms a frame
+    // against 7.7–8.0 on one lane).
+    let mut workers = workers(lanes, crops, n_search.max(zs.len()));
     if workers.len() > 1 {
         workers.par_iter_mut().for_each(work);
     } else {
