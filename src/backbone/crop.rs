@@ -62,22 +62,13 @@ pub fn crop_into(
     order: ChannelOrder,
     out: &mut Array3<f32>,
 ) {
-    let (fc, fh, fw) = frame.dim();
-    let ow = out.dim().2;
-    let finite = spec.side.is_finite() && spec.cx.is_finite() && spec.cy.is_finite();
-    if fc == 0 || fh == 0 || fw == 0 || !finite {
-        for (mut plane, v) in out.outer_iter_mut().zip(fill) {
-            plane.fill(v);
-        }
-    } else {
-        let w = Warp {
-            cx: spec.cx,
-            cy: spec.cy,
-            angle: spec.angle,
-            scale: spec.side / ow.max(1) as f64,
-        };
-        warp::sample_into(frame, &w, Border::Constant(fill), out);
-    }
+    let w = Warp {
+        cx: spec.cx,
+        cy: spec.cy,
+        angle: spec.angle,
+        scale: spec.side / out.dim().2.max(1) as f64,
+    };
+    warp::sample_into(frame, &w, Border::Constant(fill), out);
     if order == ChannelOrder::Bgr && out.dim().0 >= 3 {
         let (r, b) = out.multi_slice_mut((s![0, .., ..], s![2, .., ..]));
         ndarray::Zip::from(r).and(b).for_each(std::mem::swap);

@@ -37,7 +37,7 @@ type Taps<'a> = (&'a [usize], &'a [(usize, usize)], &'a [(f32, f32)]);
 /// `(cx, cy) + R(angle) · ((j - (W-1)/2) · scale, (i - (H-1)/2) · scale)`,
 /// with taps outside the frame as `border` says. `out` normally has the frame's channel count;
 /// extra output channels repeat the last sampled one. An empty frame or a non-finite warp gives
-/// zeros.
+/// zeros with [`Border::Replicate`] and the constant with [`Border::Constant`].
 ///
 /// Every sample is computed with replicated borders first; with [`Border::Constant`] the columns
 /// of a row whose taps may leave the frame (an interval found per row, widened by a column on
@@ -59,7 +59,14 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, border: Border, out: &mu
         return;
     }
     if ch == 0 || fh == 0 || fw == 0 || !finite {
-        dst.fill(0.0);
+        match border {
+            Border::Replicate => dst.fill(0.0),
+            Border::Constant(fill) => {
+                for (k, plane) in dst.chunks_exact_mut(oh * ow).enumerate() {
+                    plane.fill(fill[k.min(2)]);
+                }
+            }
+        }
         return;
     }
     let frame = frame.as_standard_layout();

@@ -199,7 +199,7 @@ impl Prefetch {
         });
     }
 
-    /// Drops the guess in flight, if any (its thread finishes on its own and is not waited for).
+    /// Drops the guess in flight, if any (its job finishes on its own and is not waited for).
     pub fn discard(&mut self) {
         self.guess = None;
     }

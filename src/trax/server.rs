@@ -568,19 +568,17 @@ fn step<F: TrackerFactory>(
     new: Vec<Pending>,
     factory: &F,
     img: &str,
-    prefetch: Option<&mut Prefetch>,
+    mut prefetch: Option<&mut Prefetch>,
     min_pixels: usize,
 ) -> StepResult {
-    let mut prefetch = prefetch;
     let frame: Planar = match prefetch.as_mut().and_then(|p| p.take(img)) {
         Some(f) => f,
         None => image::load(img).map_err(|e| input(format!("bad frame: {e}")))?,
     };
     let (_, h, w) = frame.dim();
-    if let (Some(p), Some(next)) = (
-        prefetch.filter(|_| h * w >= min_pixels),
-        prefetch::predict_next(img),
-    ) {
+    if let Some(p) = prefetch.filter(|_| h * w >= min_pixels)
+        && let Some(next) = prefetch::predict_next(img)
+    {
         p.start(next);
     }
     let old = objects.len();
