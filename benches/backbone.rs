@@ -1,6 +1,6 @@
 //! The learned backbone's per-pass costs: search crop, backbone (255), head, and the same passes
-//! on two parallel lanes (`--features backbone`; needs the NanoTrack v2 files
-//! under `ROTRACK_MODELS`, else it prints SKIPPED and measures nothing).
+//! on two parallel lanes (needs the NanoTrack v2 files under `ROTRACK_MODELS`, else it prints
+//! SKIPPED and measures nothing).
 
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -32,7 +32,7 @@ fn backbone(c: &mut Criterion) {
         return;
     };
     let mut nets = Networks::load(&dir).unwrap();
-    nets.set_lanes(2).unwrap();
+    nets.set_lanes(2);
     let frame = pattern(480);
     let mut crop = Array3::zeros((3, 255, 255));
     let spec = CropSpec {

@@ -16,7 +16,6 @@
 //! - [`synth`]: deterministic synthetic sequences with exact ground truth.
 //! - [`cli`]: the `rotrack` subcommands.
 
-#[cfg(feature = "backbone")]
 pub mod backbone;
 pub mod cli;
 pub mod eval;

@@ -1,9 +1,8 @@
 //! Measurement on real VOT-layout sequences (ignored by default; needs the models and the data):
-//! `ROTRACK_SEQUENCES=../shared/data/sequences cargo test --release --features backbone
+//! `ROTRACK_SEQUENCES=../shared/data/sequences cargo test --release
 //! --test backbone_devset -- --ignored --nocapture`. Prints mean IoU, zero-overlap frames and the
 //! per-stage cost for each preset (`ROTRACK_PRESETS`, comma-separated; a `+rgb` suffix feeds RGB,
 //! `@key=value;...` overrides `nano.*` parameters).
-#![cfg(feature = "backbone")]
 
 mod backbone_common;
 

@@ -1,7 +1,6 @@
 //! Parallel network lanes change nothing but the speed: backbone passes on a second lane or on a
 //! rayon thread give the same features bit for bit, and `nano-dsr`'s estimates are identical for
 //! every lane count and every rayon pool size.
-#![cfg(feature = "backbone")]
 
 mod backbone_common;
 
@@ -24,7 +23,7 @@ fn pattern(side: usize, seed: usize) -> Array3<f32> {
 fn second_lane_and_threads_give_identical_features() {
     let Some(dir) = model_dir() else { return };
     let mut nets = Networks::load(&dir).expect("networks load");
-    nets.set_lanes(2).unwrap();
+    nets.set_lanes(2);
     assert_eq!(nets.lanes_mut().len(), 2);
     let (a, b) = (pattern(255, 1), pattern(255, 2));
     let seq = (
@@ -40,7 +39,7 @@ fn second_lane_and_threads_give_identical_features() {
         seq, par,
         "parallel lanes must reproduce the sequential features bit for bit"
     );
-    nets.set_lanes(1).unwrap();
+    nets.set_lanes(1);
     assert_eq!(nets.lanes_mut().len(), 1);
 }
 

@@ -1,6 +1,5 @@
 //! tract inference of the NanoTrack v2 networks agrees with onnxruntime on a fixed input
 //! (reference values from `scripts/backbone_reference.py`, stored in `tests/data/`).
-#![cfg(feature = "backbone")]
 
 mod backbone_common;
 

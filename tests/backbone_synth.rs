@@ -1,6 +1,5 @@
 //! The learned tracker on the project's own synthetic sequences: `nano-dsr` follows a rotating
 //! target, angle included, and does better on it than plain `nano`.
-#![cfg(feature = "backbone")]
 
 mod backbone_common;
 

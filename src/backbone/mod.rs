@@ -1,5 +1,6 @@
-//! The learned Siamese backbone: NanoTrack v2's pretrained ONNX networks run in pure Rust with
-//! `tract-onnx`, and a NanoTrack tracker with the paper's D, S, R consistencies on top.
+//! The learned Siamese backbone: NanoTrack v2's pretrained ONNX networks run in pure Rust by an
+//! own interpreter ([`onnx`] reads the file, [`graph`] plans and runs it, [`kernels`] computes),
+//! and a NanoTrack tracker with the paper's D, S, R consistencies on top.
 //!
 //! The networks do not fit [`crate::features::FeatureExtractor`]: its `extract` cannot report an
 //! inference error, and the backbone's output grid (8×8 for 127 pixels, 16×16 for 255) is not
@@ -78,5 +79,8 @@
 //! products about 25 %.
 
 pub mod crop;
+pub mod graph;
+pub mod kernels;
 pub mod nano;
 pub mod network;
+pub mod onnx;

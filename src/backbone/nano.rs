@@ -401,7 +401,7 @@ impl NanoTracker {
         let dir = resolve_model_dir(params.model_dir.as_deref())?;
         let mut nets = Networks::load(&dir).map_err(backbone_err)?;
         let lanes = params.lanes.max(1);
-        nets.set_lanes(lanes).map_err(backbone_err)?;
+        nets.set_lanes(lanes);
         let h = hanning(SCORE_CELLS);
         let power = params.window_power as f32;
         let hann = Array2::from_shape_fn((SCORE_CELLS, SCORE_CELLS), |(i, j)| {

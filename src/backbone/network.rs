@@ -1,11 +1,14 @@
-//! The NanoTrack v2 networks run with `tract-onnx`: one backbone file optimised into a 127×127
-//! template plan and a 255×255 search plan, plus the correlation/box head, run
-//! through reusable states grouped in lanes (one per thread when passes run in parallel).
+//! The NanoTrack v2 networks run by rotrack's own interpreter ([`super::graph`]): one backbone
+//! file planned for a 127×127 template and a 255×255 search input, plus the correlation/box head,
+//! run through reusable states grouped in lanes (one per thread when passes run in parallel).
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use ndarray::{Array3, ArrayView3};
-use tract_onnx::prelude::*;
+
+use super::graph::{GraphError, Plan, State};
+use super::onnx;
 
 /// Backbone file name inside the model directory.
 pub const BACKBONE_FILE: &str = "nanotrack_backbone_sim.onnx";
@@ -44,23 +47,69 @@ pub enum BackboneError {
     },
 }
 
-type Plan = Arc<TypedRunnableModel>;
-type State = TypedSimpleState;
-
-/// One lane of work: a search-backbone state and a head state. Lanes share the optimised plans;
-/// each runs on its own thread when passes run in parallel.
-pub struct Lane {
-    search: State,
-    head: State,
+/// A plan and the state it runs in.
+struct Runner {
+    plan: Arc<Plan>,
+    state: State,
 }
 
-/// The optimised plans: template backbone, and one or more [`Lane`]s (search backbone and head).
+impl Runner {
+    fn new(plan: &Arc<Plan>) -> Self {
+        Self {
+            plan: Arc::clone(plan),
+            state: plan.state(),
+        }
+    }
+
+    /// Runs the plan on `inputs` (each checked to be of its `(c, h, w)` shape) and returns its
+    /// outputs, each checked against `(c, h, w)` of `outputs`.
+    fn run(
+        &mut self,
+        stage: &'static str,
+        inputs: &[(ArrayView3<f32>, [usize; 3])],
+        outputs: &[[usize; 3]],
+    ) -> Result<Vec<Array3<f32>>, BackboneError> {
+        let mut data = Vec::with_capacity(inputs.len());
+        for (view, shape) in inputs {
+            check_shape(stage, view.shape(), shape)?;
+            data.push(view.as_standard_layout());
+        }
+        let slices: Vec<&[f32]> = data.iter().filter_map(|a| a.as_slice()).collect();
+        self.plan
+            .run(&mut self.state, &slices)
+            .map_err(inference(stage))?;
+        outputs
+            .iter()
+            .enumerate()
+            .map(|(k, &shape)| {
+                let out = self
+                    .plan
+                    .output(&self.state, k)
+                    .ok_or(BackboneError::Inference {
+                        stage,
+                        message: format!("no output {k}"),
+                    })?;
+                Array3::from_shape_vec(shape, out.to_vec()).map_err(|e| BackboneError::Inference {
+                    stage,
+                    message: e.to_string(),
+                })
+            })
+            .collect()
+    }
+}
+
+/// One lane of work: a search-backbone state and a head state. Lanes share the plans; each runs
+/// on its own thread when passes run in parallel.
+pub struct Lane {
+    search: Runner,
+    head: Runner,
+}
+
+/// The plans: template backbone, and one or more [`Lane`]s (search backbone and head).
 pub struct Networks {
-    template: State,
-    search_plan: Plan,
-    head_plan: Plan,
-    backbone_path: PathBuf,
-    head_path: PathBuf,
+    template: Runner,
+    search_plan: Arc<Plan>,
+    head_plan: Arc<Plan>,
     lanes: Vec<Lane>,
 }
 
@@ -83,40 +132,34 @@ pub struct HeadOutput {
     pub loc: Array3<f32>,
 }
 
-/// Loads `path` with every input's shape fixed (`with_ignore_value_info`: the file's declared
-/// 255×255 input would otherwise clash with the 127×127 template plan) and optimises it.
-fn load_plan(path: &Path, inputs: &[[usize; 4]]) -> Result<Plan, BackboneError> {
-    let err = |e: TractError| BackboneError::Load {
+/// Plans `graph` (read from `path`) for the named `(1, c, h, w)` inputs and checks that its
+/// outputs have the `(1, c, h, w)` shapes `outputs`.
+fn plan(
+    graph: &onnx::Graph,
+    path: &Path,
+    inputs: &[(&str, [usize; 4])],
+    outputs: &[[usize; 4]],
+) -> Result<Arc<Plan>, BackboneError> {
+    let err = |message: String| BackboneError::Load {
         path: path.to_path_buf(),
-        message: format!("{e:#}"),
+        message,
     };
-    let mut model = tract_onnx::onnx()
-        .with_ignore_value_info(true)
-        .model_for_path(path)
-        .map_err(err)?;
-    for (k, shape) in inputs.iter().enumerate() {
-        model = model
-            .with_input_fact(k, InferenceFact::dt_shape(f32::datum_type(), *shape))
-            .map_err(err)?;
+    let shapes: Vec<(&str, &[usize])> = inputs.iter().map(|(n, s)| (*n, &s[..])).collect();
+    let plan = Plan::new(graph, &shapes).map_err(|e| err(e.to_string()))?;
+    let got: Vec<Option<&[usize]>> = (0..plan.output_count())
+        .map(|k| plan.output_shape(k))
+        .collect();
+    let want: Vec<Option<&[usize]>> = outputs.iter().map(|s| Some(&s[..])).collect();
+    if got != want {
+        return Err(err(format!("output shapes {got:?}, expected {want:?}")));
     }
-    model
-        .into_optimized()
-        .map_err(err)?
-        .into_runnable()
-        .map_err(err)
+    Ok(Arc::new(plan))
 }
 
-/// Input shapes of the head (batch 1: a batch-`n` plan, with the head's literal batch of 1 in its
-/// `Reshape` targets turned into 0, ran 1.6× slower than `n` single runs, see `benches/backbone.rs`).
-const HEAD_INPUTS: [[usize; 4]; 2] = [
-    [1, CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS],
-    [1, CHANNELS, SCORE_CELLS, SCORE_CELLS],
-];
-
-fn spawn(plan: &Plan, path: &Path) -> Result<State, BackboneError> {
-    plan.spawn().map_err(|e| BackboneError::Load {
+fn read(path: &Path) -> Result<onnx::Graph, BackboneError> {
+    onnx::read_model(path).map_err(|e| BackboneError::Load {
         path: path.to_path_buf(),
-        message: format!("{e:#}"),
+        message: e.to_string(),
     })
 }
 
@@ -136,81 +179,25 @@ fn check_shape(
     }
 }
 
-fn inference(stage: &'static str) -> impl Fn(TractError) -> BackboneError {
+fn inference(stage: &'static str) -> impl Fn(GraphError) -> BackboneError {
     move |e| BackboneError::Inference {
         stage,
-        message: format!("{e:#}"),
+        message: e.to_string(),
     }
 }
 
-/// `data` (checked to be of shape `shape`) as a `(1, c, h, w)` tensor: one copy, into the
-/// tensor's aligned buffer.
-fn tensor(
-    stage: &'static str,
-    data: ArrayView3<f32>,
-    shape: [usize; 3],
-) -> Result<TValue, BackboneError> {
-    check_shape(stage, data.shape(), &shape)?;
-    let contiguous = data.as_standard_layout();
-    let slice = contiguous.as_slice().ok_or(BackboneError::Inference {
-        stage,
-        message: "input is not contiguous".into(),
-    })?;
-    Tensor::from_shape(&[1, shape[0], shape[1], shape[2]], slice)
-        .map(TValue::from)
-        .map_err(inference(stage))
-}
-
-/// A `(1, c, h, w)` output as an array of shape `expected`.
-fn output3(
-    stage: &'static str,
-    v: &TValue,
-    expected: [usize; 3],
-) -> Result<Array3<f32>, BackboneError> {
-    let inf = |message: String| BackboneError::Inference { stage, message };
-    let view = v
-        .to_plain_array_view::<f32>()
-        .map_err(|e| inf(format!("{e:#}")))?;
-    let shape = view.shape().to_vec();
-    if shape != [1, expected[0], expected[1], expected[2]] {
-        return Err(inf(format!(
-            "output shape {shape:?}, expected [1, {expected:?}]"
-        )));
-    }
-    let flat: Vec<f32> = match view.as_slice() {
-        Some(s) => s.to_vec(),
-        None => view.iter().copied().collect(),
-    };
-    Array3::from_shape_vec(expected, flat).map_err(|e| inf(e.to_string()))
-}
-
-/// Runs `state` on `inputs`.
-fn run_state(
-    stage: &'static str,
-    state: &mut State,
-    inputs: TVec<TValue>,
-) -> Result<TVec<TValue>, BackboneError> {
-    state.run(inputs).map_err(inference(stage))
-}
-
-fn first_features(
-    stage: &'static str,
-    out: TVec<TValue>,
-    cells: usize,
-) -> Result<Array3<f32>, BackboneError> {
-    let first = out.first().ok_or(BackboneError::Inference {
-        stage,
-        message: "no output".into(),
-    })?;
-    output3(stage, first, [CHANNELS, cells, cells])
-}
+const TEMPLATE_FEATURES: [usize; 3] = [CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS];
+const SEARCH_FEATURES: [usize; 3] = [CHANNELS, SCORE_CELLS, SCORE_CELLS];
 
 impl Lane {
     /// Search features `(48, 16, 16)` of a `(3, 255, 255)` crop (raw 0–255, network channel order).
     pub fn search_features(&mut self, crop: ArrayView3<f32>) -> Result<Array3<f32>, BackboneError> {
-        let input = tensor("search", crop, [3, INSTANCE, INSTANCE])?;
-        let out = run_state("search", &mut self.search, tvec![input])?;
-        first_features("search", out, SCORE_CELLS)
+        let mut out = self.search.run(
+            "search",
+            &[(crop, [3, INSTANCE, INSTANCE])],
+            &[SEARCH_FEATURES],
+        )?;
+        Ok(out.remove(0))
     }
 
     /// Runs the head on template features `(48, 8, 8)` and search features `(48, 16, 16)`.
@@ -219,25 +206,20 @@ impl Lane {
         template: ArrayView3<f32>,
         search: ArrayView3<f32>,
     ) -> Result<HeadOutput, BackboneError> {
-        let z = tensor("head", template, [CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS])?;
-        let x = tensor("head", search, [CHANNELS, SCORE_CELLS, SCORE_CELLS])?;
-        let out = run_state("head", &mut self.head, tvec![z, x])?;
-        if out.len() != 2 {
-            return Err(BackboneError::Inference {
-                stage: "head",
-                message: format!("{} outputs, expected 2", out.len()),
-            });
-        }
-        Ok(HeadOutput {
-            cls: output3("head", &out[0], [2, SCORE_CELLS, SCORE_CELLS])?,
-            loc: output3("head", &out[1], [4, SCORE_CELLS, SCORE_CELLS])?,
-        })
+        let mut out = self.head.run(
+            "head",
+            &[(template, TEMPLATE_FEATURES), (search, SEARCH_FEATURES)],
+            &[[2, SCORE_CELLS, SCORE_CELLS], [4, SCORE_CELLS, SCORE_CELLS]],
+        )?;
+        let loc = out.remove(1);
+        let cls = out.remove(0);
+        Ok(HeadOutput { cls, loc })
     }
 }
 
 impl Networks {
-    /// Loads and optimises the backbone (twice: 127 and 255 inputs) and the head from `dir`, with
-    /// one [`Lane`].
+    /// Reads the backbone and the head from `dir` and plans them (the backbone twice: 127 and
+    /// 255 inputs), with one [`Lane`].
     pub fn load(dir: &Path) -> Result<Self, BackboneError> {
         if !dir.is_dir() {
             return Err(BackboneError::MissingDir(dir.to_path_buf()));
@@ -248,31 +230,50 @@ impl Networks {
                 return Err(BackboneError::MissingFile(f.clone()));
             }
         }
-        let template = load_plan(&bb, &[[1, 3, EXEMPLAR, EXEMPLAR]])?;
-        let search_plan = load_plan(&bb, &[[1, 3, INSTANCE, INSTANCE]])?;
-        let head_plan = load_plan(&hd, &HEAD_INPUTS)?;
+        let (backbone, head) = (read(&bb)?, read(&hd)?);
+        let template = plan(
+            &backbone,
+            &bb,
+            &[("input", [1, 3, EXEMPLAR, EXEMPLAR])],
+            &[[1, CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS]],
+        )?;
+        let search_plan = plan(
+            &backbone,
+            &bb,
+            &[("input", [1, 3, INSTANCE, INSTANCE])],
+            &[[1, CHANNELS, SCORE_CELLS, SCORE_CELLS]],
+        )?;
+        let head_plan = plan(
+            &head,
+            &hd,
+            &[
+                ("input1", [1, CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS]),
+                ("input2", [1, CHANNELS, SCORE_CELLS, SCORE_CELLS]),
+            ],
+            &[
+                [1, 2, SCORE_CELLS, SCORE_CELLS],
+                [1, 4, SCORE_CELLS, SCORE_CELLS],
+            ],
+        )?;
         let mut nets = Self {
-            template: spawn(&template, &bb)?,
+            template: Runner::new(&template),
             search_plan,
             head_plan,
-            backbone_path: bb,
-            head_path: hd,
             lanes: Vec::new(),
         };
-        nets.set_lanes(1)?;
+        nets.set_lanes(1);
         Ok(nets)
     }
 
     /// Makes `n ≥ 1` lanes (new ones share the plans).
-    pub fn set_lanes(&mut self, n: usize) -> Result<(), BackboneError> {
+    pub fn set_lanes(&mut self, n: usize) {
         self.lanes.truncate(n.max(1));
         while self.lanes.len() < n.max(1) {
             self.lanes.push(Lane {
-                search: spawn(&self.search_plan, &self.backbone_path)?,
-                head: spawn(&self.head_plan, &self.head_path)?,
+                search: Runner::new(&self.search_plan),
+                head: Runner::new(&self.head_plan),
             });
         }
-        Ok(())
     }
 
     /// The lanes (at least one).
@@ -292,9 +293,12 @@ impl Networks {
         &mut self,
         crop: ArrayView3<f32>,
     ) -> Result<Array3<f32>, BackboneError> {
-        let input = tensor("template", crop, [3, EXEMPLAR, EXEMPLAR])?;
-        let out = run_state("template", &mut self.template, tvec![input])?;
-        first_features("template", out, TEMPLATE_CELLS)
+        let mut out = self.template.run(
+            "template",
+            &[(crop, [3, EXEMPLAR, EXEMPLAR])],
+            &[TEMPLATE_FEATURES],
+        )?;
+        Ok(out.remove(0))
     }
 
     /// Search features on the first lane (see [`Lane::search_features`]).

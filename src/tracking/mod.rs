@@ -61,18 +61,9 @@ pub fn build_with(
     }
 }
 
-/// The learned NanoTrack v2 tracker (`base = nano`), when built with the `backbone` feature.
-#[cfg(feature = "backbone")]
+/// The learned NanoTrack v2 tracker (`base = nano`).
 fn build_nano(params: &Params) -> Result<Box<dyn Tracker>, TrackError> {
     crate::backbone::nano::build(&params.nano)
-}
-
-/// Without the `backbone` feature the learned presets exist but cannot run.
-#[cfg(not(feature = "backbone"))]
-fn build_nano(_params: &Params) -> Result<Box<dyn Tracker>, TrackError> {
-    Err(TrackError::Unavailable(
-        "the nano presets need the learned backbone: rebuild with `--features backbone`".into(),
-    ))
 }
 
 /// Builds the tracker that `params` describe, with the hand-crafted features they name.

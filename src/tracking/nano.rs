@@ -1,5 +1,5 @@
-//! Parameters and presets of the learned NanoTrack v2 tracker (`src/backbone`): plain data, so
-//! the presets and their `nano.*` keys exist in every build; running them needs the `backbone` feature.
+//! Parameters and presets of the learned NanoTrack v2 tracker (`src/backbone`); running them
+//! needs the network files (see [`crate::backbone::nano::resolve_model_dir`]).
 
 use std::path::PathBuf;
 

@@ -28,7 +28,7 @@ pub enum Base {
     /// Correlation filter with rolling-average update.
     #[default]
     Cfnet,
-    /// The learned NanoTrack v2 Siamese networks (`nano` section; needs the `backbone` feature).
+    /// The learned NanoTrack v2 Siamese networks (`nano` section; needs the network files).
     Nano,
 }
 
@@ -332,7 +332,7 @@ pub const PRESETS: &[&str] = &[
     "cfnet-dsr",
 ];
 
-/// Names of the learned presets (`base = nano`): they need the `backbone` feature and the networks.
+/// Names of the learned presets (`base = nano`): they need the NanoTrack v2 network files.
 pub const LEARNED_PRESETS: &[&str] =
     &["nano", "nano-d", "nano-ds", "nano-r", "nano-dr", "nano-dsr"];
 

@@ -1,0 +1,494 @@
+//! The numeric kernels of the network interpreter ([`super::graph`]): convolutions (pointwise as
+//! a matrix product, depthwise and general through per-stride column phases), activations and
+//! pooling, on contiguous `f32` planes in CHW order.
+
+use ndarray::linalg::general_mat_mul;
+use ndarray::{ArrayView2, ArrayViewMut2};
+
+/// An element-wise function, applied alone or fused into the convolution that feeds it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Act {
+    Identity,
+    Relu,
+    /// `min(max(x, lo), hi)`.
+    Clip(f32, f32),
+    /// `max(0, min(1, alpha·x + beta))`.
+    HardSigmoid(f32, f32),
+    /// `x · max(0, min(1, x/6 + 1/2))`.
+    HardSwish,
+    Sigmoid,
+    Exp,
+}
+
+impl Act {
+    /// Applies the function to every value of `xs` in place.
+    pub fn apply(self, xs: &mut [f32]) {
+        match self {
+            Act::Identity => {}
+            Act::Relu => xs.iter_mut().for_each(|v| *v = v.max(0.0)),
+            Act::Clip(lo, hi) => xs.iter_mut().for_each(|v| *v = v.max(lo).min(hi)),
+            Act::HardSigmoid(a, b) => xs
+                .iter_mut()
+                .for_each(|v| *v = v.mul_add(a, b).clamp(0.0, 1.0)),
+            Act::HardSwish => xs
+                .iter_mut()
+                .for_each(|v| *v *= v.mul_add(1.0 / 6.0, 0.5).clamp(0.0, 1.0)),
+            Act::Sigmoid => xs.iter_mut().for_each(|v| *v = 1.0 / (1.0 + (-*v).exp())),
+            Act::Exp => xs.iter_mut().for_each(|v| *v = v.exp()),
+        }
+    }
+}
+
+/// Geometry of a 2-D convolution on one image: input `cin × h × w`, output `cout × oh × ow`,
+/// kernel `kh × kw`, one stride and the top/left padding (bottom/right padding is implied by
+/// the output size).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ConvShape {
+    pub cin: usize,
+    pub h: usize,
+    pub w: usize,
+    pub cout: usize,
+    pub oh: usize,
+    pub ow: usize,
+    pub kh: usize,
+    pub kw: usize,
+    pub stride: usize,
+    pub pad_top: usize,
+    pub pad_left: usize,
+}
+
+impl ConvShape {
+    /// Columns of one phase plane, and of the "wide" output rows computed from it.
+    fn phase_width(&self) -> usize {
+        self.ow + (self.kw - 1) / self.stride
+    }
+
+    /// Rows of one phase plane.
+    fn phase_rows(&self) -> usize {
+        self.oh + (self.kh - 1) / self.stride
+    }
+
+    /// Floats of one phase plane.
+    fn phase_len(&self) -> usize {
+        self.phase_rows() * self.phase_width()
+    }
+
+    /// Floats after the phase planes that the rounded-up wide plane may read.
+    fn slack(&self) -> usize {
+        BLOCK + self.phase_width()
+    }
+
+    /// Values of a wide output plane: `oh` rows at the phase width, rounded up to a whole
+    /// [`BLOCK`]. Only outputs outside the `oh × ow` result read past the last phase plane, into
+    /// the phases' [`ConvShape::slack`].
+    fn wide_len(&self) -> usize {
+        (self.oh * self.phase_width()).div_ceil(BLOCK) * BLOCK
+    }
+}
+
+/// Splits one zero-padded input plane into its `s × s` phase planes (`phases`, `s²` planes of
+/// [`ConvShape::phase_len`]): phase (`qy`, `qx`) holds the padded plane's values at rows
+/// `qy, qy + s, ...` and columns `qx, qx + s, ...`. Output (`oy`, `ox`) of kernel tap (`ky`,
+/// `kx`) then reads phase (`ky mod s`, `kx mod s`) at (`oy + ky div s`, `ox + kx div s`): for a
+/// fixed tap, the whole output plane reads one contiguous run of a phase plane.
+fn fill_phases(plane: &[f32], g: &ConvShape, phases: &mut [f32]) {
+    let (s, rows, pw) = (g.stride, g.phase_rows(), g.phase_width());
+    let (pt, pl) = (g.pad_top as isize, g.pad_left as isize);
+    for qy in 0..s {
+        for qx in 0..s {
+            let phase = &mut phases[(qy * s + qx) * rows * pw..][..rows * pw];
+            // Columns j with 0 <= s·j + qx − pl < w.
+            let first = (pl - qx as isize).max(0) as usize;
+            let j0 = first.div_ceil(s).min(pw);
+            let end = g.w as isize + pl - qx as isize;
+            let j1 = if end <= 0 {
+                0
+            } else {
+                (end as usize).div_ceil(s).clamp(j0, pw)
+            };
+            for (i, dst) in phase.chunks_exact_mut(pw).enumerate() {
+                let y = (s * i + qy) as isize - pt;
+                if y < 0 || y as usize >= g.h || j0 >= j1 {
+                    dst.fill(0.0);
+                    continue;
+                }
+                let src = &plane[y as usize * g.w..][..g.w];
+                dst[..j0].fill(0.0);
+                dst[j1..].fill(0.0);
+                let from = &src[((s * j0 + qx) as isize - pl) as usize..];
+                gather(from, s, &mut dst[j0..j1]);
+            }
+        }
+    }
+}
+
+/// `dst[k] = src[s·k]` for every `k` of `dst` (`src` long enough); strides 1 and 2 as
+/// straight or pairwise copies that vectorise.
+fn gather(src: &[f32], s: usize, dst: &mut [f32]) {
+    match s {
+        1 => copy(&src[..dst.len()], dst),
+        2 => {
+            let pairs = src.chunks_exact(2);
+            let m = pairs.len().min(dst.len());
+            for (d, pair) in dst[..m].iter_mut().zip(pairs) {
+                *d = pair[0];
+            }
+            if let Some(d) = dst.get_mut(m) {
+                *d = src[2 * m];
+            }
+        }
+        _ => {
+            for (d, &v) in dst.iter_mut().zip(src.iter().step_by(s)) {
+                *d = v;
+            }
+        }
+    }
+}
+
+/// Start, in the phases buffer, of the run that tap (`ky`, `kx`) reads for output (0, 0).
+fn tap_offset(g: &ConvShape, ky: usize, kx: usize) -> usize {
+    let s = g.stride;
+    let phase = (ky % s) * s + kx % s;
+    phase * g.phase_len() + (ky / s) * g.phase_width() + kx / s
+}
+
+/// A convolution's weights (`(cout, cin / groups, kh, kw)`, row-major), one bias per output
+/// channel, and the activation fused after it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Filter {
+    pub weights: Vec<f32>,
+    pub bias: Vec<f32>,
+    pub act: Act,
+}
+
+/// Reusable scratch of the convolutions: one input channel's phase planes, a wide output plane
+/// and every input channel's phase planes for [`general`]. Grows to the largest convolution it has served.
+#[derive(Debug, Default)]
+pub struct Scratch {
+    phases: Vec<f32>,
+    wide: Vec<f32>,
+    cols: Vec<f32>,
+}
+
+fn grown(v: &mut Vec<f32>, n: usize) -> &mut [f32] {
+    if v.len() < n {
+        v.resize(n, 0.0);
+    }
+    &mut v[..n]
+}
+
+impl Scratch {
+    /// The phases and the wide output plane for `g`.
+    fn buffers(&mut self, g: &ConvShape) -> (&mut [f32], &mut [f32]) {
+        let phases = grown(
+            &mut self.phases,
+            g.stride * g.stride * g.phase_len() + g.slack(),
+        );
+        let wide = grown(&mut self.wide, g.wide_len());
+        (phases, wide)
+    }
+}
+
+/// Depthwise convolution (one `kh × kw` filter per channel, `cin == cout`), then the filter's
+/// activation. Each tap is one long multiply-add over a wide output plane (rows at the phase
+/// width), which is then narrowed to the output width.
+pub fn depthwise(x: &[f32], g: &ConvShape, f: &Filter, y: &mut [f32], scratch: &mut Scratch) {
+    let (plane_in, plane_out, taps) = (g.h * g.w, g.oh * g.ow, g.kh * g.kw);
+    let (pw, wide_len) = (g.phase_width(), g.wide_len());
+    let (phases, wide) = scratch.buffers(g);
+    let offsets: Vec<usize> = (0..taps)
+        .map(|t| tap_offset(g, t / g.kw, t % g.kw))
+        .collect();
+    for c in 0..g.cout {
+        fill_phases(&x[c * plane_in..][..plane_in], g, phases);
+        let wc = &f.weights[c * taps..][..taps];
+        let acc = &mut wide[..wide_len];
+        taps_into(phases, &offsets, wc, f.bias[c], acc);
+        narrow(acc, pw, g.ow, f.act, &mut y[c * plane_out..][..plane_out]);
+    }
+}
+
+/// Outputs computed together by [`taps_into`]; wide planes are rounded up to a multiple of it
+/// (see [`ConvShape::slack`]).
+const BLOCK: usize = 32;
+
+/// `acc[i] = bias + Σ_t weights[t] · src[offsets[t] + i]` for every `i` of `acc` (a multiple
+/// of [`BLOCK`] long): blocks of
+/// output values held in registers across all taps (one store per value instead of one per tap;
+/// four independent vector chains hide the multiply-add latency).
+fn taps_into(src: &[f32], offsets: &[usize], weights: &[f32], bias: f32, acc: &mut [f32]) {
+    for (k, out) in acc.chunks_exact_mut(BLOCK).enumerate() {
+        out.copy_from_slice(&taps_block::<BLOCK>(src, offsets, weights, bias, k * BLOCK));
+    }
+}
+
+/// One block of [`taps_into`]: `N` consecutive outputs from `start`.
+#[inline(always)]
+fn taps_block<const N: usize>(
+    src: &[f32],
+    offsets: &[usize],
+    weights: &[f32],
+    bias: f32,
+    start: usize,
+) -> [f32; N] {
+    let mut acc = [bias; N];
+    for (&off, &w) in offsets.iter().zip(weights) {
+        let Some(values) = src.get(off + start..off + start + N) else {
+            continue;
+        };
+        for (a, &v) in acc.iter_mut().zip(values) {
+            *a = v.mul_add(w, *a);
+        }
+    }
+    acc
+}
+
+/// `out` (rows of `ow`) = `act` of the first `ow` values of each `pw`-wide row of `wide`.
+fn narrow(wide: &[f32], pw: usize, ow: usize, act: Act, out: &mut [f32]) {
+    for (oy, row) in out.chunks_exact_mut(ow).enumerate() {
+        copy(&wide[oy * pw..][..ow], row);
+        act.apply(row);
+    }
+}
+
+/// `dst = src` for short rows: eight values at a time as fixed-size copies, which compile to
+/// vector moves instead of a `memcpy` call per row.
+fn copy(src: &[f32], dst: &mut [f32]) {
+    let mut d8 = dst.chunks_exact_mut(8);
+    let mut s8 = src.chunks_exact(8);
+    for (d, s) in (&mut d8).zip(&mut s8) {
+        let s: &[f32; 8] = s.try_into().unwrap_or(&[0.0; 8]);
+        d.copy_from_slice(s);
+    }
+    for (d, &v) in d8.into_remainder().iter_mut().zip(s8.remainder()) {
+        *d = v;
+    }
+}
+
+/// `y (m × n) = a (m × k) · b (k × n)`, all row-major and contiguous.
+pub fn matmul(a: &[f32], b: &[f32], y: &mut [f32], m: usize, k: usize, n: usize) {
+    // The shapes were checked when the plan was built; a mismatch here is a bug in the plan.
+    let a = ArrayView2::from_shape((m, k), &a[..m * k]).expect("matmul: a matches (m, k)");
+    let b = ArrayView2::from_shape((k, n), &b[..k * n]).expect("matmul: b matches (k, n)");
+    let mut y = ArrayViewMut2::from_shape((m, n), &mut y[..m * n]).expect("matmul: y matches");
+    general_mat_mul(1.0, &a, &b, 0.0, &mut y);
+}
+
+/// Adds one bias per channel to `y` (`bias.len()` planes of `plane` values) and applies `act`.
+fn bias_act(y: &mut [f32], plane: usize, bias: &[f32], act: Act) {
+    for (chunk, &b) in y.chunks_exact_mut(plane).zip(bias) {
+        chunk.iter_mut().for_each(|v| *v += b);
+        act.apply(chunk);
+    }
+}
+
+/// Pointwise (1×1, stride 1, no padding) convolution: `y = weights (cout × cin) · x (cin × hw)`
+/// plus bias, then the activation.
+pub fn pointwise(x: &[f32], g: &ConvShape, f: &Filter, y: &mut [f32]) {
+    let hw = g.h * g.w;
+    matmul(&f.weights, x, y, g.cout, g.cin, hw);
+    bias_act(y, hw, &f.bias, f.act);
+}
+
+/// Dense convolution (one group), computed like [`depthwise`]: every input channel's phase
+/// planes, then per output channel one multiply-add per (input channel, tap) over a wide plane.
+/// Suits few input channels (the networks' first layer: 3).
+pub fn general(x: &[f32], g: &ConvShape, f: &Filter, y: &mut [f32], scratch: &mut Scratch) {
+    let (plane_in, plane_out, taps) = (g.h * g.w, g.oh * g.ow, g.kh * g.kw);
+    let (pw, wide_len) = (g.phase_width(), g.wide_len());
+    let per_channel = g.stride * g.stride * g.phase_len();
+    let mut all = std::mem::take(&mut scratch.cols);
+    let phases = grown(&mut all, g.cin * per_channel + g.slack());
+    for (ci, ph) in phases.chunks_exact_mut(per_channel).enumerate() {
+        fill_phases(&x[ci * plane_in..][..plane_in], g, ph);
+    }
+    let (_, wide) = scratch.buffers(g);
+    // Taps over (input channel, ky, kx), the weights' order within an output channel.
+    let offsets: Vec<usize> = (0..g.cin * taps)
+        .map(|t| (t / taps) * per_channel + tap_offset(g, (t % taps) / g.kw, t % g.kw))
+        .collect();
+    for co in 0..g.cout {
+        let acc = &mut wide[..wide_len];
+        let wc = &f.weights[co * g.cin * taps..][..g.cin * taps];
+        taps_into(phases, &offsets, wc, f.bias[co], acc);
+        narrow(acc, pw, g.ow, f.act, &mut y[co * plane_out..][..plane_out]);
+    }
+    scratch.cols = all;
+}
+
+/// Mean of each of the `x.len() / plane` planes of `x`, into `y`.
+pub fn global_average(x: &[f32], plane: usize, y: &mut [f32]) {
+    for (chunk, out) in x.chunks_exact(plane).zip(y.iter_mut()) {
+        let mut lanes = [0.0f32; 8];
+        let mut groups = chunk.chunks_exact(8);
+        for grp in &mut groups {
+            lanes.iter_mut().zip(grp).for_each(|(l, &v)| *l += v);
+        }
+        let tail: f32 = groups.remainder().iter().sum();
+        *out = (lanes.iter().sum::<f32>() + tail) / plane as f32;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Direct (textbook) convolution with `groups` groups, for checking the fast kernels.
+    fn reference(
+        x: &[f32],
+        g: &ConvShape,
+        weights: &[f32],
+        bias: &[f32],
+        groups: usize,
+    ) -> Vec<f32> {
+        let (cin_g, cout_g) = (g.cin / groups, g.cout / groups);
+        let mut y = vec![0.0f32; g.cout * g.oh * g.ow];
+        for co in 0..g.cout {
+            let grp = co / cout_g;
+            for oy in 0..g.oh {
+                for ox in 0..g.ow {
+                    let mut acc = bias[co] as f64;
+                    for cg in 0..cin_g {
+                        let ci = grp * cin_g + cg;
+                        for ky in 0..g.kh {
+                            for kx in 0..g.kw {
+                                let iy = (oy * g.stride + ky) as isize - g.pad_top as isize;
+                                let ix = (ox * g.stride + kx) as isize - g.pad_left as isize;
+                                if iy < 0 || ix < 0 || iy as usize >= g.h || ix as usize >= g.w {
+                                    continue;
+                                }
+                                let xv = x[(ci * g.h + iy as usize) * g.w + ix as usize];
+                                let wv = weights[((co * cin_g + cg) * g.kh + ky) * g.kw + kx];
+                                acc += xv as f64 * wv as f64;
+                            }
+                        }
+                    }
+                    y[(co * g.oh + oy) * g.ow + ox] = acc as f32;
+                }
+            }
+        }
+        y
+    }
+
+    /// Deterministic values in [−1, 1).
+    fn values(n: usize, seed: u32) -> Vec<f32> {
+        let mut s = seed.wrapping_mul(2654435761).wrapping_add(12345);
+        (0..n)
+            .map(|_| {
+                s ^= s << 13;
+                s ^= s >> 17;
+                s ^= s << 5;
+                (s as f32 / u32::MAX as f32) * 2.0 - 1.0
+            })
+            .collect()
+    }
+
+    fn shape(c: (usize, usize), hw: (usize, usize), k: usize, s: usize, p: usize) -> ConvShape {
+        let oh = (hw.0 + 2 * p - k) / s + 1;
+        let ow = (hw.1 + 2 * p - k) / s + 1;
+        ConvShape {
+            cin: c.0,
+            h: hw.0,
+            w: hw.1,
+            cout: c.1,
+            oh,
+            ow,
+            kh: k,
+            kw: k,
+            stride: s,
+            pad_top: p,
+            pad_left: p,
+        }
+    }
+
+    fn filter(weights: Vec<f32>, bias: Vec<f32>) -> Filter {
+        Filter {
+            weights,
+            bias,
+            act: Act::Identity,
+        }
+    }
+
+    fn assert_close(got: &[f32], want: &[f32]) {
+        assert_eq!(got.len(), want.len());
+        for (i, (a, b)) in got.iter().zip(want).enumerate() {
+            assert!(
+                (a - b).abs() <= 1e-4 * (1.0 + b.abs()),
+                "at {i}: {a} vs {b}"
+            );
+        }
+    }
+
+    #[test]
+    fn depthwise_matches_direct_convolution_for_each_stride_kernel_and_odd_size() {
+        for (k, s, p, h, w) in [
+            (3, 1, 1, 9, 7),
+            (3, 2, 1, 9, 8),
+            (5, 1, 2, 6, 11),
+            (5, 2, 2, 13, 10),
+            (3, 3, 0, 10, 10),
+        ] {
+            let g = shape((4, 4), (h, w), k, s, p);
+            let x = values(4 * h * w, 1);
+            let f = filter(values(4 * k * k, 2), values(4, 3));
+            let mut y = vec![0.0; 4 * g.oh * g.ow];
+            depthwise(&x, &g, &f, &mut y, &mut Scratch::default());
+            assert_close(&y, &reference(&x, &g, &f.weights, &f.bias, 4));
+        }
+    }
+
+    #[test]
+    fn general_and_pointwise_match_direct_convolution() {
+        let g = shape((3, 5), (11, 9), 3, 2, 1);
+        let (x, f) = (values(3 * 99, 4), filter(values(5 * 27, 5), values(5, 6)));
+        let mut y = vec![0.0; 5 * g.oh * g.ow];
+        let mut scratch = Scratch::default();
+        general(&x, &g, &f, &mut y, &mut scratch);
+        assert_close(&y, &reference(&x, &g, &f.weights, &f.bias, 1));
+        // The same scratch serves a second, smaller convolution.
+        let g2 = shape((3, 2), (6, 6), 3, 1, 1);
+        let (x2, f2) = (
+            values(3 * 36, 10),
+            filter(values(2 * 27, 11), values(2, 12)),
+        );
+        let mut y2 = vec![0.0; 2 * 36];
+        general(&x2, &g2, &f2, &mut y2, &mut scratch);
+        assert_close(&y2, &reference(&x2, &g2, &f2.weights, &f2.bias, 1));
+
+        let g = shape((6, 7), (5, 4), 1, 1, 0);
+        let (x, f) = (values(6 * 20, 7), filter(values(7 * 6, 8), values(7, 9)));
+        let mut y = vec![0.0; 7 * 20];
+        pointwise(&x, &g, &f, &mut y);
+        assert_close(&y, &reference(&x, &g, &f.weights, &f.bias, 1));
+    }
+
+    #[test]
+    fn activations_follow_their_onnx_definitions() {
+        let xs = [-4.0f32, -1.0, 0.0, 0.5, 2.0, 4.0];
+        let run = |a: Act| {
+            let mut v = xs;
+            a.apply(&mut v);
+            v
+        };
+        assert_eq!(run(Act::Relu), [0.0, 0.0, 0.0, 0.5, 2.0, 4.0]);
+        assert_eq!(run(Act::Clip(0.0, 1.0)), [0.0, 0.0, 0.0, 0.5, 1.0, 1.0]);
+        let hs = run(Act::HardSwish);
+        for (h, x) in hs.iter().zip(xs) {
+            let want = x * ((x + 3.0).clamp(0.0, 6.0) / 6.0);
+            assert!((h - want).abs() < 1e-6, "{x}: {h} vs {want}");
+        }
+        let hsig = run(Act::HardSigmoid(1.0 / 6.0, 0.5));
+        assert!((hsig[2] - 0.5).abs() < 1e-7 && hsig[0] == 0.0 && hsig[5] == 1.0);
+        let s = run(Act::Sigmoid);
+        assert!((s[2] - 0.5).abs() < 1e-7 && (s[4] - 0.880797).abs() < 1e-6);
+        assert!((run(Act::Exp)[4] - 2.0f32.exp()).abs() < 1e-5);
+    }
+
+    #[test]
+    fn global_average_takes_the_mean_of_each_plane() {
+        let x = [1.0, 2.0, 3.0, 4.0, 10.0, 20.0, 30.0, 40.0];
+        let mut y = [0.0; 2];
+        global_average(&x, 4, &mut y);
+        assert_eq!(y, [2.5, 25.0]);
+    }
+}
