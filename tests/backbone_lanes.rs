@@ -74,6 +74,14 @@ fn regions(dir: &std::path::Path, passes: bool, lanes: usize, threads: usize) ->
         let (backbone, head) = if passes { (3, 7) } else { (1, 5) };
         assert_eq!(times.backbone_runs, backbone * times.frames);
         assert_eq!(times.head_runs, head * times.frames);
+        // Box branches: the upright template's and S's passes', plus a rotated winner's own.
+        let boxes = if passes { 3 } else { 1 } * times.frames;
+        assert!(
+            (boxes..=boxes + times.frames).contains(&times.box_runs),
+            "{} box runs over {} frames",
+            times.box_runs,
+            times.frames
+        );
         out
     })
 }

@@ -1,4 +1,4 @@
-//! tract inference of the NanoTrack v2 networks agrees with onnxruntime on a fixed input
+//! rotrack's inference of the NanoTrack v2 networks agrees with onnxruntime on a fixed input
 //! (reference values from `scripts/backbone_reference.py`, stored in `tests/data/`).
 
 mod backbone_common;
@@ -55,7 +55,7 @@ fn compare(name: &str, got: &Array3<f32>, r: &Value) -> f64 {
 }
 
 #[test]
-fn tract_matches_onnxruntime_on_fixed_input() {
+fn interpreter_matches_onnxruntime_on_fixed_input() {
     let Some(dir) = model_dir() else { return };
     let mut nets = Networks::load(&dir).expect("networks load");
     let r = reference();

@@ -618,10 +618,47 @@ impl<'g> Planner<'g> {
     }
 }
 
+/// `graph` reduced to the nodes that the named outputs need (every output when `outputs` is
+/// empty), in their order.
+fn pruned(graph: &Graph, outputs: &[&str]) -> Result<Graph, GraphError> {
+    if outputs.is_empty() {
+        return Ok(graph.clone());
+    }
+    for o in outputs {
+        if !graph.outputs.iter().any(|g| g == o) {
+            return Err(GraphError::Undefined((*o).to_string()));
+        }
+    }
+    let mut needed: std::collections::HashSet<&str> = outputs.iter().copied().collect();
+    let mut keep = vec![false; graph.nodes.len()];
+    for (i, n) in graph.nodes.iter().enumerate().rev() {
+        if n.outputs.iter().any(|o| needed.contains(o.as_str())) {
+            keep[i] = true;
+            needed.extend(n.inputs.iter().map(String::as_str));
+        }
+    }
+    let mut g = graph.clone();
+    g.nodes = graph
+        .nodes
+        .iter()
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(n, _)| n.clone())
+        .collect();
+    g.outputs = outputs.iter().map(|o| (*o).to_string()).collect();
+    g.inputs.retain(|i| needed.contains(i.as_str()));
+    Ok(g)
+}
+
 impl Plan {
     /// Plans `graph` for the given input shapes (one per graph input that is not an
-    /// initializer, by name).
-    pub fn new(graph: &Graph, inputs: &[(&str, &[usize])]) -> Result<Self, GraphError> {
+    /// initializer, by name), computing only the named outputs (all when `outputs` is empty).
+    pub fn new(
+        graph: &Graph,
+        inputs: &[(&str, &[usize])],
+        outputs: &[&str],
+    ) -> Result<Self, GraphError> {
+        let graph = &pruned(graph, outputs)?;
         let inits: HashMap<&str, &TensorData> = graph
             .initializers
             .iter()

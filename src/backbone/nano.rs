@@ -70,7 +70,11 @@ pub struct StageTimes {
     pub post: Duration,
     pub update: Duration,
     pub backbone_runs: u64,
+    /// Head passes (classification branch runs: one per template and search pass evaluated).
     pub head_runs: u64,
+    /// Box branch runs (fewer than `head_runs` with
+    /// [`crate::tracking::nano::RotationParams::shared_boxes`]).
+    pub box_runs: u64,
 }
 
 impl StageTimes {
@@ -84,6 +88,7 @@ impl StageTimes {
         self.update += other.update;
         self.backbone_runs += other.backbone_runs;
         self.head_runs += other.head_runs;
+        self.box_runs += other.box_runs;
     }
 }
 
@@ -158,6 +163,16 @@ struct SearchPasses<'a> {
     fill: [f32; 3],
 }
 
+/// A head pass: a template, and whether its box branch runs too (else only the classification
+/// branch, see [`crate::tracking::nano::RotationParams::shared_boxes`]).
+struct HeadPass<'a> {
+    z: &'a Array3<f32>,
+    boxes: bool,
+}
+
+/// The head's outputs of one pass: class logits, and the boxes when they were computed.
+type Head = (Array3<f32>, Option<Array3<f32>>);
+
 /// Runs the search passes and then the head on each template of `zs` with the first pass's
 /// features, on the lanes: each lane takes the next pass in that order as it becomes free (a head
 /// pass waits for the first search pass, which is always taken first). Returns the features per
@@ -168,14 +183,26 @@ fn search_then_heads(
     crops: &mut [Array3<f32>],
     times: &mut StageTimes,
     passes: &SearchPasses,
-    zs: &[&Array3<f32>],
-) -> Result<(Vec<Array3<f32>>, Vec<HeadOutput>), TrackError> {
+    zs: &[HeadPass],
+) -> Result<(Vec<Array3<f32>>, Vec<Head>), TrackError> {
     let n_search = passes.sides.len();
-    let total = n_search + zs.len();
+    // After the search passes, each template's classification branch, then its box branch if
+    // asked for: the two branches share nothing, so they can run on two lanes at once.
+    let branches: Vec<(usize, Branch)> = zs
+        .iter()
+        .enumerate()
+        .flat_map(|(k, pass)| {
+            let boxes = pass.boxes.then_some((k, Branch::Boxes));
+            std::iter::once((k, Branch::Classes)).chain(boxes)
+        })
+        .collect();
+    let total = n_search + branches.len();
     let features: Vec<OnceLock<Result<Array3<f32>, BackboneError>>> =
         (0..n_search).map(|_| OnceLock::new()).collect();
-    let heads: Vec<OnceLock<Result<HeadOutput, BackboneError>>> =
-        zs.iter().map(|_| OnceLock::new()).collect();
+    let outputs: Vec<[OnceLock<Result<Array3<f32>, BackboneError>>; 2]> = zs
+        .iter()
+        .map(|_| [OnceLock::new(), OnceLock::new()])
+        .collect();
     let next = AtomicUsize::new(0);
     let first_done = (Mutex::new(false), Condvar::new());
     let work = |w: &mut Worker| {
@@ -206,22 +233,23 @@ fn search_then_heads(
                     ready = cv.wait(ready).unwrap_or_else(|e| e.into_inner());
                 }
                 drop(ready);
+                let (k, branch) = branches[i - n_search];
                 let r = match features.first().and_then(|f| f.get()) {
-                    Some(Ok(x)) => head_job(w, zs[i - n_search], x),
+                    Some(Ok(x)) => branch_job(w, zs[k].z, x, branch),
                     _ => Err(BackboneError::Inference {
                         stage: "head",
                         message: "the search pass failed".into(),
                     }),
                 };
-                let _ = heads[i - n_search].set(r);
+                let _ = outputs[k][branch as usize].set(r);
             }
         }
     };
-    // No more lanes than passes that can run at once (the search passes, or the heads after the
-    // first of them): a second lane for a head that must wait for the one search pass only
-    // moves it to another core (`nano` on two threads, Dog1 + MotorRolling: 8.9–9.6 ms a frame
-    // against 7.7–8.0 on one lane).
-    let mut workers = workers(lanes, crops, n_search.max(zs.len()));
+    // No more lanes than passes that can run at once (the search passes, or the head branches
+    // after the first of them): a second lane for work that must wait for the one search pass
+    // only moves it to another core (`nano` with one head job on two threads, Dog1 +
+    // MotorRolling: 8.9–9.6 ms a frame against 7.7–8.0 on one lane).
+    let mut workers = workers(lanes, crops, n_search.max(branches.len()));
     if workers.len() > 1 {
         workers.par_iter_mut().for_each(work);
     } else {
@@ -235,10 +263,17 @@ fn search_then_heads(
         .into_iter()
         .map(|f| f.into_inner().ok_or_else(missing)?.map_err(backbone_err))
         .collect::<Result<Vec<_>, _>>()?;
-    let heads = heads
+    let heads = outputs
         .into_iter()
-        .map(|h| h.into_inner().ok_or_else(missing)?.map_err(backbone_err))
-        .collect::<Result<Vec<_>, _>>()?;
+        .map(|[cls, loc]| {
+            let cls = cls
+                .into_inner()
+                .ok_or_else(missing)?
+                .map_err(backbone_err)?;
+            let loc = loc.into_inner().transpose().map_err(backbone_err)?;
+            Ok((cls, loc))
+        })
+        .collect::<Result<Vec<_>, TrackError>>()?;
     Ok((features, heads))
 }
 
@@ -268,13 +303,43 @@ fn search_job(
     Ok(x)
 }
 
-/// Runs the head on one template/search pair.
+/// Runs the whole head (both branches) on one template/search pair.
 fn head_job(w: &mut Worker, z: &Array3<f32>, x: &Array3<f32>) -> Result<HeadOutput, BackboneError> {
+    Ok(HeadOutput {
+        cls: branch_job(w, z, x, Branch::Classes)?,
+        loc: branch_job(w, z, x, Branch::Boxes)?,
+    })
+}
+
+/// One branch of the head: they share only the inputs (template and search features).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Branch {
+    /// Class logits ([`HeadOutput::cls`]).
+    Classes = 0,
+    /// Box distances ([`HeadOutput::loc`]).
+    Boxes = 1,
+}
+
+/// Runs one branch of the head on one template/search pair.
+fn branch_job(
+    w: &mut Worker,
+    z: &Array3<f32>,
+    x: &Array3<f32>,
+    branch: Branch,
+) -> Result<Array3<f32>, BackboneError> {
     let t0 = Instant::now();
-    let out = w.lane.head(z.view(), x.view())?;
+    let out = match branch {
+        Branch::Classes => {
+            w.times.head_runs += 1;
+            w.lane.classify(z.view(), x.view())
+        }
+        Branch::Boxes => {
+            w.times.box_runs += 1;
+            w.lane.boxes(z.view(), x.view())
+        }
+    };
     w.times.head += t0.elapsed();
-    w.times.head_runs += 1;
-    Ok(out)
+    out
 }
 
 /// One evaluated (scale, angle) pair: the windowed score map and what decoding needs.
@@ -524,7 +589,17 @@ impl NanoTracker {
         } else {
             vec![0]
         };
-        let zs: Vec<&Array3<f32>> = angle_idx.iter().map(|&a| &target.bank[a]).collect();
+        let upright = angle_idx
+            .iter()
+            .position(|&a| target.bank_angles[a].abs() < 1e-9);
+        let zs: Vec<HeadPass> = angle_idx
+            .iter()
+            .enumerate()
+            .map(|(i, &a)| HeadPass {
+                z: &target.bank[a],
+                boxes: !p.rotation.shared_boxes || upright.is_none_or(|u| u == i),
+            })
+            .collect();
         let (mut features, outs) = search_then_heads(
             self.nets.lanes_mut(),
             &mut self.search_crops,
@@ -540,8 +615,20 @@ impl NanoTracker {
         )?;
         let x_scales = features.split_off(1);
         let tp = Instant::now();
-        let angle_maps: Vec<Scored> = outs.iter().map(|out| self.score(out, tw, th)).collect();
-        let angle_outs = outs;
+        let shared = upright.and_then(|u| outs.get(u)).and_then(|h| h.1.clone());
+        let mut borrowed = Vec::with_capacity(outs.len());
+        let mut angle_outs = Vec::with_capacity(outs.len());
+        for (cls, loc) in outs {
+            borrowed.push(loc.is_none());
+            let loc = loc
+                .or_else(|| shared.clone())
+                .ok_or_else(|| TrackError::Unavailable("missing box head output".into()))?;
+            angle_outs.push(HeadOutput { cls, loc });
+        }
+        let mut angle_maps: Vec<Scored> = angle_outs
+            .iter()
+            .map(|out| self.score(out, tw, th))
+            .collect();
         self.times.post += tp.elapsed();
 
         // R: candidates from Gaussian-averaged angle maps centred on the best few maps.
@@ -635,6 +722,27 @@ impl NanoTracker {
             win_map = fused_maps.swap_remove(k);
         }
         self.times.post += tp.elapsed();
+        // A winner scored with borrowed boxes gets its own, and its maps are made again with them.
+        if borrowed.get(win_angle) == Some(&true) {
+            let z = &t.bank[angle_idx[win_angle]];
+            let x = features
+                .first()
+                .ok_or_else(|| TrackError::Unavailable("missing search features".into()))?;
+            let lane = self.nets.lanes_mut().first_mut();
+            let lane = lane.ok_or_else(|| TrackError::Unavailable("no lane".into()))?;
+            let t0 = Instant::now();
+            let loc = lane.boxes(z.view(), x.view()).map_err(backbone_err)?;
+            self.times.head += t0.elapsed();
+            self.times.box_runs += 1;
+            let tp = Instant::now();
+            angle_outs[win_angle].loc = loc;
+            angle_maps[win_angle] = self.score(&angle_outs[win_angle], tw, th);
+            let views: Vec<ArrayView2<f32>> =
+                angle_maps.iter().map(|m| m.windowed.view()).collect();
+            let w = gaussian_weights(views.len(), win_angle as f64, p.rotation.sigma);
+            fuse_maps(&views, &w, &mut win_map);
+            self.times.post += tp.elapsed();
+        }
 
         // S: other scales with the winning template; Gaussian fusion centred on the best scale.
         // With `scales.passes` off, the scales are size hypotheses: the winning angle's head output

@@ -98,18 +98,22 @@ impl Runner {
     }
 }
 
-/// One lane of work: a search-backbone state and a head state. Lanes share the plans; each runs
-/// on its own thread when passes run in parallel.
+/// One lane of work: states for the search backbone and the head's two branches. Lanes share
+/// the plans; each runs on its own thread when passes run in parallel.
 pub struct Lane {
     search: Runner,
-    head: Runner,
+    cls: Runner,
+    loc: Runner,
 }
 
 /// The plans: template backbone, and one or more [`Lane`]s (search backbone and head).
 pub struct Networks {
     template: Runner,
     search_plan: Arc<Plan>,
-    head_plan: Arc<Plan>,
+    /// The head's classification branch (`output1`) and box branch (`output2`): they share only
+    /// the inputs, so each can run alone.
+    cls_plan: Arc<Plan>,
+    loc_plan: Arc<Plan>,
     lanes: Vec<Lane>,
 }
 
@@ -132,12 +136,14 @@ pub struct HeadOutput {
     pub loc: Array3<f32>,
 }
 
-/// Plans `graph` (read from `path`) for the named `(1, c, h, w)` inputs and checks that its
-/// outputs have the `(1, c, h, w)` shapes `outputs`.
+/// Plans `graph` (read from `path`) for the named `(1, c, h, w)` inputs, computing the named
+/// outputs (all when `names` is empty), and checks that they have the `(1, c, h, w)` shapes
+/// `outputs`.
 fn plan(
     graph: &onnx::Graph,
     path: &Path,
     inputs: &[(&str, [usize; 4])],
+    names: &[&str],
     outputs: &[[usize; 4]],
 ) -> Result<Arc<Plan>, BackboneError> {
     let err = |message: String| BackboneError::Load {
@@ -145,7 +151,7 @@ fn plan(
         message,
     };
     let shapes: Vec<(&str, &[usize])> = inputs.iter().map(|(n, s)| (*n, &s[..])).collect();
-    let plan = Plan::new(graph, &shapes).map_err(|e| err(e.to_string()))?;
+    let plan = Plan::new(graph, &shapes, names).map_err(|e| err(e.to_string()))?;
     let got: Vec<Option<&[usize]>> = (0..plan.output_count())
         .map(|k| plan.output_shape(k))
         .collect();
@@ -206,14 +212,36 @@ impl Lane {
         template: ArrayView3<f32>,
         search: ArrayView3<f32>,
     ) -> Result<HeadOutput, BackboneError> {
-        let mut out = self.head.run(
-            "head",
-            &[(template, TEMPLATE_FEATURES), (search, SEARCH_FEATURES)],
-            &[[2, SCORE_CELLS, SCORE_CELLS], [4, SCORE_CELLS, SCORE_CELLS]],
-        )?;
-        let loc = out.remove(1);
-        let cls = out.remove(0);
-        Ok(HeadOutput { cls, loc })
+        Ok(HeadOutput {
+            cls: self.classify(template, search)?,
+            loc: self.boxes(template, search)?,
+        })
+    }
+
+    /// The head's classification branch alone: [`HeadOutput::cls`].
+    pub fn classify(
+        &mut self,
+        template: ArrayView3<f32>,
+        search: ArrayView3<f32>,
+    ) -> Result<Array3<f32>, BackboneError> {
+        let inputs = [(template, TEMPLATE_FEATURES), (search, SEARCH_FEATURES)];
+        let mut out = self
+            .cls
+            .run("head", &inputs, &[[2, SCORE_CELLS, SCORE_CELLS]])?;
+        Ok(out.remove(0))
+    }
+
+    /// The head's box branch alone: [`HeadOutput::loc`].
+    pub fn boxes(
+        &mut self,
+        template: ArrayView3<f32>,
+        search: ArrayView3<f32>,
+    ) -> Result<Array3<f32>, BackboneError> {
+        let inputs = [(template, TEMPLATE_FEATURES), (search, SEARCH_FEATURES)];
+        let mut out = self
+            .loc
+            .run("head", &inputs, &[[4, SCORE_CELLS, SCORE_CELLS]])?;
+        Ok(out.remove(0))
     }
 }
 
@@ -235,30 +263,29 @@ impl Networks {
             &backbone,
             &bb,
             &[("input", [1, 3, EXEMPLAR, EXEMPLAR])],
+            &[],
             &[[1, CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS]],
         )?;
         let search_plan = plan(
             &backbone,
             &bb,
             &[("input", [1, 3, INSTANCE, INSTANCE])],
+            &[],
             &[[1, CHANNELS, SCORE_CELLS, SCORE_CELLS]],
         )?;
-        let head_plan = plan(
-            &head,
-            &hd,
-            &[
-                ("input1", [1, CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS]),
-                ("input2", [1, CHANNELS, SCORE_CELLS, SCORE_CELLS]),
-            ],
-            &[
-                [1, 2, SCORE_CELLS, SCORE_CELLS],
-                [1, 4, SCORE_CELLS, SCORE_CELLS],
-            ],
-        )?;
+        let head_inputs = [
+            ("input1", [1, CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS]),
+            ("input2", [1, CHANNELS, SCORE_CELLS, SCORE_CELLS]),
+        ];
+        let branch = |name: &str, channels: usize| {
+            let shape = [1, channels, SCORE_CELLS, SCORE_CELLS];
+            plan(&head, &hd, &head_inputs, &[name], &[shape])
+        };
         let mut nets = Self {
             template: Runner::new(&template),
             search_plan,
-            head_plan,
+            cls_plan: branch("output1", 2)?,
+            loc_plan: branch("output2", 4)?,
             lanes: Vec::new(),
         };
         nets.set_lanes(1);
@@ -271,7 +298,8 @@ impl Networks {
         while self.lanes.len() < n.max(1) {
             self.lanes.push(Lane {
                 search: Runner::new(&self.search_plan),
-                head: Runner::new(&self.head_plan),
+                cls: Runner::new(&self.cls_plan),
+                loc: Runner::new(&self.loc_plan),
             });
         }
     }

@@ -107,6 +107,11 @@ pub struct RotationParams {
     /// mean, which moved `nano` by less than 0.001); the synthetic rotating sequence is unchanged
     /// (`nano-dsr` 0.804, 10.5° with `sigma` 1.27; 0.793, 11.4° with 0).
     pub min_score: f64,
+    /// Rotated templates run only the head's classification branch and are scored with the
+    /// upright template's boxes (for the scale/aspect penalty); the winner's own boxes are
+    /// computed only when a rotated template wins. The two branches share no computation, so
+    /// this halves a rotated template's head pass.
+    pub shared_boxes: bool,
 }
 
 impl Default for RotationParams {
@@ -122,6 +127,7 @@ impl Default for RotationParams {
             penalty: 0.5,
             evidence_decay: 0.0,
             min_score: 0.0,
+            shared_boxes: false,
         }
     }
 }
@@ -233,6 +239,7 @@ pub fn preset(name: &str) -> Option<NanoParams> {
         enabled: true,
         min_score: 0.9,
         sigma: 0.0,
+        shared_boxes: true,
         ..RotationParams::default()
     };
     Some(match name {
