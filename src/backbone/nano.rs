@@ -170,6 +170,9 @@ struct HeadPass<'a> {
     boxes: bool,
 }
 
+/// Where a pass run on some lane leaves its result.
+type Slot = OnceLock<Result<Array3<f32>, BackboneError>>;
+
 /// The head's outputs of one pass: class logits, and the boxes when they were computed.
 type Head = (Array3<f32>, Option<Array3<f32>>);
 
@@ -197,9 +200,8 @@ fn search_then_heads(
         })
         .collect();
     let total = n_search + branches.len();
-    let features: Vec<OnceLock<Result<Array3<f32>, BackboneError>>> =
-        (0..n_search).map(|_| OnceLock::new()).collect();
-    let outputs: Vec<[OnceLock<Result<Array3<f32>, BackboneError>>; 2]> = zs
+    let features: Vec<Slot> = (0..n_search).map(|_| OnceLock::new()).collect();
+    let outputs: Vec<[Slot; 2]> = zs
         .iter()
         .map(|_| [OnceLock::new(), OnceLock::new()])
         .collect();
