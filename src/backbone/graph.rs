@@ -4,7 +4,7 @@
 
 use std::collections::HashMap;
 
-use super::kernels::{self, Act, ConvShape, Filter, Scratch};
+use super::kernels::{self, Act, ConvKind, ConvShape, Filter, Scratch};
 use super::onnx::{Data, Graph, Node, TensorData};
 
 /// Why a graph cannot be planned or run.
@@ -33,13 +33,6 @@ enum Slot {
 struct Value {
     shape: Vec<usize>,
     slot: Slot,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum ConvKind {
-    Pointwise,
-    Depthwise,
-    General,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -111,7 +104,30 @@ pub struct Plan {
 #[derive(Debug)]
 pub struct State {
     buffers: Vec<Vec<f32>>,
-    scratch: Scratch,
+    work: Work,
+}
+
+/// The convolutions' scratch: one per half of a split convolution, and the input phases of a
+/// dense one.
+#[derive(Debug, Default)]
+struct Work {
+    scratch: [Scratch; 2],
+    phases: Vec<f32>,
+    /// Whether large convolutions split their output channels over two threads.
+    split: bool,
+}
+
+/// Multiply-adds from which a convolution is split over two threads (a split costs a few
+/// microseconds; the smallest split layer of the backbone takes about 40).
+const SPLIT_MACS: usize = 1 << 20;
+
+impl State {
+    /// Makes every large convolution of later runs split its output channels in two halves
+    /// computed with `rayon::join` (on the current rayon pool), or stops it. Each output value
+    /// is computed the same way either way, so the results are identical.
+    pub fn set_split(&mut self, split: bool) {
+        self.work.split = split;
+    }
 }
 
 fn numel(shape: &[usize]) -> usize {
@@ -729,7 +745,7 @@ impl Plan {
     pub fn state(&self) -> State {
         State {
             buffers: self.buffer_lens.iter().map(|&n| vec![0.0; n]).collect(),
-            scratch: Scratch::default(),
+            work: Work::default(),
         }
     }
 
@@ -771,7 +787,7 @@ impl Plan {
         }
         for step in &self.steps {
             let mut y = std::mem::take(&mut state.buffers[step.output]);
-            self.run_step(step, &state.buffers, &mut state.scratch, &mut y);
+            self.run_step(step, &state.buffers, &mut state.work, &mut y);
             state.buffers[step.output] = y;
         }
         Ok(())
@@ -793,14 +809,10 @@ impl Plan {
         }
     }
 
-    fn run_step(&self, step: &Step, buffers: &[Vec<f32>], scratch: &mut Scratch, y: &mut [f32]) {
+    fn run_step(&self, step: &Step, buffers: &[Vec<f32>], work: &mut Work, y: &mut [f32]) {
         let x = self.data(buffers, step.inputs[0]);
         match &step.op {
-            Op::Conv { g, filter, kind } => match kind {
-                ConvKind::Pointwise => kernels::pointwise(x, g, filter, y),
-                ConvKind::Depthwise => kernels::depthwise(x, g, filter, y, scratch),
-                ConvKind::General => kernels::general(x, g, filter, y, scratch),
-            },
+            Op::Conv { g, filter, kind } => conv(x, g, filter, *kind, work, y),
             Op::Act(act) => {
                 y.copy_from_slice(x);
                 act.apply(y);
@@ -853,6 +865,40 @@ impl Plan {
             }
             Op::Transpose { shape, perm } => transpose(x, shape, perm, y),
         }
+    }
+}
+
+/// Runs one convolution, its output channels in two halves on two threads when `work.split`
+/// and the layer is large enough.
+fn conv(x: &[f32], g: &ConvShape, f: &Filter, kind: ConvKind, work: &mut Work, y: &mut [f32]) {
+    let taps = match kind {
+        ConvKind::Depthwise => g.kh * g.kw,
+        _ => g.cin * g.kh * g.kw,
+    };
+    let halves = if work.split && g.cout >= 2 && g.cout * g.oh * g.ow * taps >= SPLIT_MACS {
+        2
+    } else {
+        1
+    };
+    if kind == ConvKind::General {
+        kernels::input_phases(x, g, &mut work.phases);
+    }
+    let Work {
+        scratch, phases, ..
+    } = work;
+    let phases: &[f32] = phases;
+    let run = |channels: std::ops::Range<usize>, y: &mut [f32], scratch: &mut Scratch| match kind {
+        ConvKind::Pointwise => kernels::pointwise(x, g, f, channels, y),
+        ConvKind::Depthwise => kernels::depthwise(x, g, f, channels, y, scratch),
+        ConvKind::General => kernels::general(phases, g, f, channels, y, scratch),
+    };
+    let [s0, s1] = scratch;
+    if halves == 1 {
+        run(0..g.cout, y, s0);
+    } else {
+        let mid = g.cout / 2;
+        let (y0, y1) = y.split_at_mut(mid * g.oh * g.ow);
+        rayon::join(|| run(0..mid, y0, s0), || run(mid..g.cout, y1, s1));
     }
 }
 

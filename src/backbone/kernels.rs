@@ -2,6 +2,8 @@
 //! a matrix product, depthwise and general through per-stride column phases), activations and
 //! pooling, on contiguous `f32` planes in CHW order.
 
+use std::ops::Range;
+
 use ndarray::linalg::general_mat_mul;
 use ndarray::{ArrayView2, ArrayViewMut2};
 
@@ -152,6 +154,17 @@ fn tap_offset(g: &ConvShape, ky: usize, kx: usize) -> usize {
     phase * g.phase_len() + (ky / s) * g.phase_width() + kx / s
 }
 
+/// How a convolution is computed (chosen when its plan is built).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConvKind {
+    /// 1×1, stride 1, no padding: [`pointwise`].
+    Pointwise,
+    /// One filter per channel: [`depthwise`].
+    Depthwise,
+    /// Dense, one group: [`general`].
+    General,
+}
+
 /// A convolution's weights (`(cout, cin / groups, kh, kw)`, row-major), one bias per output
 /// channel, and the activation fused after it.
 #[derive(Debug, Clone, PartialEq)]
@@ -161,13 +174,12 @@ pub struct Filter {
     pub act: Act,
 }
 
-/// Reusable scratch of the convolutions: one input channel's phase planes, a wide output plane
-/// and every input channel's phase planes for [`general`]. Grows to the largest convolution it has served.
+/// Reusable scratch of one thread's convolutions: one input channel's phase planes and a wide
+/// output plane. Grows to the largest convolution it has served.
 #[derive(Debug, Default)]
 pub struct Scratch {
     phases: Vec<f32>,
     wide: Vec<f32>,
-    cols: Vec<f32>,
 }
 
 fn grown(v: &mut Vec<f32>, n: usize) -> &mut [f32] {
@@ -189,22 +201,29 @@ impl Scratch {
     }
 }
 
-/// Depthwise convolution (one `kh × kw` filter per channel, `cin == cout`), then the filter's
-/// activation. Each tap is one long multiply-add over a wide output plane (rows at the phase
-/// width), which is then narrowed to the output width.
-pub fn depthwise(x: &[f32], g: &ConvShape, f: &Filter, y: &mut [f32], scratch: &mut Scratch) {
+/// Depthwise convolution (one `kh × kw` filter per channel, `cin == cout`) of the channels in
+/// `channels`, into `y` (their planes), then the filter's activation. Each channel is one pass
+/// over a wide output plane (rows at the phase width), then narrowed to the output width.
+pub fn depthwise(
+    x: &[f32],
+    g: &ConvShape,
+    f: &Filter,
+    channels: Range<usize>,
+    y: &mut [f32],
+    scratch: &mut Scratch,
+) {
     let (plane_in, plane_out, taps) = (g.h * g.w, g.oh * g.ow, g.kh * g.kw);
     let (pw, wide_len) = (g.phase_width(), g.wide_len());
     let (phases, wide) = scratch.buffers(g);
     let offsets: Vec<usize> = (0..taps)
         .map(|t| tap_offset(g, t / g.kw, t % g.kw))
         .collect();
-    for c in 0..g.cout {
+    for (c, out) in channels.zip(y.chunks_exact_mut(plane_out)) {
         fill_phases(&x[c * plane_in..][..plane_in], g, phases);
         let wc = &f.weights[c * taps..][..taps];
         let acc = &mut wide[..wide_len];
         taps_into(phases, &offsets, wc, f.bias[c], acc);
-        narrow(acc, pw, g.ow, f.act, &mut y[c * plane_out..][..plane_out]);
+        narrow(acc, pw, g.ow, f.act, out);
     }
 }
 
@@ -282,38 +301,50 @@ fn bias_act(y: &mut [f32], plane: usize, bias: &[f32], act: Act) {
     }
 }
 
-/// Pointwise (1×1, stride 1, no padding) convolution: `y = weights (cout × cin) · x (cin × hw)`
-/// plus bias, then the activation.
-pub fn pointwise(x: &[f32], g: &ConvShape, f: &Filter, y: &mut [f32]) {
+/// Pointwise (1×1, stride 1, no padding) convolution of the output channels in `channels`, into
+/// `y` (their planes): `weights (cout × cin) · x (cin × hw)` for those rows, plus bias, then the
+/// activation.
+pub fn pointwise(x: &[f32], g: &ConvShape, f: &Filter, channels: Range<usize>, y: &mut [f32]) {
     let hw = g.h * g.w;
-    matmul(&f.weights, x, y, g.cout, g.cin, hw);
-    bias_act(y, hw, &f.bias, f.act);
+    let rows = &f.weights[channels.start * g.cin..channels.end * g.cin];
+    matmul(rows, x, y, channels.len(), g.cin, hw);
+    bias_act(y, hw, &f.bias[channels], f.act);
 }
 
-/// Dense convolution (one group), computed like [`depthwise`]: every input channel's phase
-/// planes, then per output channel one multiply-add per (input channel, tap) over a wide plane.
-/// Suits few input channels (the networks' first layer: 3).
-pub fn general(x: &[f32], g: &ConvShape, f: &Filter, y: &mut [f32], scratch: &mut Scratch) {
-    let (plane_in, plane_out, taps) = (g.h * g.w, g.oh * g.ow, g.kh * g.kw);
-    let (pw, wide_len) = (g.phase_width(), g.wide_len());
-    let per_channel = g.stride * g.stride * g.phase_len();
-    let mut all = std::mem::take(&mut scratch.cols);
-    let phases = grown(&mut all, g.cin * per_channel + g.slack());
+/// The phase planes of every input channel, for [`general`].
+pub fn input_phases(x: &[f32], g: &ConvShape, phases: &mut Vec<f32>) {
+    let (plane_in, per_channel) = (g.h * g.w, g.stride * g.stride * g.phase_len());
+    let phases = grown(phases, g.cin * per_channel + g.slack());
     for (ci, ph) in phases.chunks_exact_mut(per_channel).enumerate() {
         fill_phases(&x[ci * plane_in..][..plane_in], g, ph);
     }
-    let (_, wide) = scratch.buffers(g);
+}
+
+/// Dense convolution (one group) of the output channels in `channels`, into `y` (their planes),
+/// computed like [`depthwise`] from every input channel's phase planes ([`input_phases`]): per
+/// output channel one pass over (input channel, tap). Suits few input channels (the networks'
+/// first layer: 3).
+pub fn general(
+    phases: &[f32],
+    g: &ConvShape,
+    f: &Filter,
+    channels: Range<usize>,
+    y: &mut [f32],
+    scratch: &mut Scratch,
+) {
+    let (plane_out, taps) = (g.oh * g.ow, g.kh * g.kw);
+    let (pw, wide_len) = (g.phase_width(), g.wide_len());
+    let per_channel = g.stride * g.stride * g.phase_len();
+    let wide = grown(&mut scratch.wide, wide_len);
     // Taps over (input channel, ky, kx), the weights' order within an output channel.
     let offsets: Vec<usize> = (0..g.cin * taps)
         .map(|t| (t / taps) * per_channel + tap_offset(g, (t % taps) / g.kw, t % g.kw))
         .collect();
-    for co in 0..g.cout {
-        let acc = &mut wide[..wide_len];
+    for (co, out) in channels.zip(y.chunks_exact_mut(plane_out)) {
         let wc = &f.weights[co * g.cin * taps..][..g.cin * taps];
-        taps_into(phases, &offsets, wc, f.bias[co], acc);
-        narrow(acc, pw, g.ow, f.act, &mut y[co * plane_out..][..plane_out]);
+        taps_into(phases, &offsets, wc, f.bias[co], wide);
+        narrow(wide, pw, g.ow, f.act, out);
     }
-    scratch.cols = all;
 }
 
 /// Mean of each of the `x.len() / plane` planes of `x`, into `y`.
@@ -431,9 +462,15 @@ mod tests {
             let g = shape((4, 4), (h, w), k, s, p);
             let x = values(4 * h * w, 1);
             let f = filter(values(4 * k * k, 2), values(4, 3));
+            let want = reference(&x, &g, &f.weights, &f.bias, 4);
             let mut y = vec![0.0; 4 * g.oh * g.ow];
-            depthwise(&x, &g, &f, &mut y, &mut Scratch::default());
-            assert_close(&y, &reference(&x, &g, &f.weights, &f.bias, 4));
+            depthwise(&x, &g, &f, 0..4, &mut y, &mut Scratch::default());
+            assert_close(&y, &want);
+            // Channels 1..3 alone land on the same values.
+            let plane = g.oh * g.ow;
+            let mut part = vec![0.0; 2 * plane];
+            depthwise(&x, &g, &f, 1..3, &mut part, &mut Scratch::default());
+            assert_eq!(part, y[plane..3 * plane]);
         }
     }
 
@@ -442,9 +479,14 @@ mod tests {
         let g = shape((3, 5), (11, 9), 3, 2, 1);
         let (x, f) = (values(3 * 99, 4), filter(values(5 * 27, 5), values(5, 6)));
         let mut y = vec![0.0; 5 * g.oh * g.ow];
-        let mut scratch = Scratch::default();
-        general(&x, &g, &f, &mut y, &mut scratch);
+        let (mut scratch, mut phases) = (Scratch::default(), Vec::new());
+        input_phases(&x, &g, &mut phases);
+        general(&phases, &g, &f, 0..5, &mut y, &mut scratch);
         assert_close(&y, &reference(&x, &g, &f.weights, &f.bias, 1));
+        let plane = g.oh * g.ow;
+        let mut part = vec![0.0; 2 * plane];
+        general(&phases, &g, &f, 3..5, &mut part, &mut scratch);
+        assert_eq!(part, y[3 * plane..]);
         // The same scratch serves a second, smaller convolution.
         let g2 = shape((3, 2), (6, 6), 3, 1, 1);
         let (x2, f2) = (
@@ -452,14 +494,18 @@ mod tests {
             filter(values(2 * 27, 11), values(2, 12)),
         );
         let mut y2 = vec![0.0; 2 * 36];
-        general(&x2, &g2, &f2, &mut y2, &mut scratch);
+        input_phases(&x2, &g2, &mut phases);
+        general(&phases, &g2, &f2, 0..2, &mut y2, &mut scratch);
         assert_close(&y2, &reference(&x2, &g2, &f2.weights, &f2.bias, 1));
 
         let g = shape((6, 7), (5, 4), 1, 1, 0);
         let (x, f) = (values(6 * 20, 7), filter(values(7 * 6, 8), values(7, 9)));
         let mut y = vec![0.0; 7 * 20];
-        pointwise(&x, &g, &f, &mut y);
+        pointwise(&x, &g, &f, 0..7, &mut y);
         assert_close(&y, &reference(&x, &g, &f.weights, &f.bias, 1));
+        let mut part = vec![0.0; 3 * 20];
+        pointwise(&x, &g, &f, 4..7, &mut part);
+        assert_eq!(part, y[4 * 20..]);
     }
 
     #[test]

@@ -2,8 +2,6 @@
 //! consistencies as options (its parameters and presets: [`crate::tracking::nano`]).
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::{Condvar, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 use ndarray::{Array2, Array3, ArrayView2};
@@ -170,17 +168,13 @@ struct HeadPass<'a> {
     boxes: bool,
 }
 
-/// Where a pass run on some lane leaves its result.
-type Slot = OnceLock<Result<Array3<f32>, BackboneError>>;
-
 /// The head's outputs of one pass: class logits, and the boxes when they were computed.
 type Head = (Array3<f32>, Option<Array3<f32>>);
 
-/// Runs the search passes and then the head on each template of `zs` with the first pass's
-/// features, on the lanes: each lane takes the next pass in that order as it becomes free (a head
-/// pass waits for the first search pass, which is always taken first). Returns the features per
-/// side and the head outputs per template, in order; every pass reads only its inputs, so they do
-/// not depend on which lane ran it.
+/// Runs the search passes, then the head on each template of `zs` with the first pass's
+/// features, on the lanes (see [`on_lanes`]): each template's classification branch and, if
+/// asked for, its box branch are jobs of their own (they share only the inputs, so two lanes
+/// run them at once). Returns the features per side and the head outputs per template, in order.
 fn search_then_heads(
     lanes: &mut [Lane],
     crops: &mut [Array3<f32>],
@@ -188,9 +182,19 @@ fn search_then_heads(
     passes: &SearchPasses,
     zs: &[HeadPass],
 ) -> Result<(Vec<Array3<f32>>, Vec<Head>), TrackError> {
-    let n_search = passes.sides.len();
-    // After the search passes, each template's classification branch, then its box branch if
-    // asked for: the two branches share nothing, so they can run on two lanes at once.
+    let features = on_lanes(lanes, crops, times, passes.sides, |w, &side| {
+        search_job(
+            w,
+            passes.frame,
+            passes.target,
+            side,
+            passes.channels,
+            passes.fill,
+        )
+    })?;
+    let x = features
+        .first()
+        .ok_or_else(|| TrackError::Unavailable("no search pass".into()))?;
     let branches: Vec<(usize, Branch)> = zs
         .iter()
         .enumerate()
@@ -199,83 +203,20 @@ fn search_then_heads(
             std::iter::once((k, Branch::Classes)).chain(boxes)
         })
         .collect();
-    let total = n_search + branches.len();
-    let features: Vec<Slot> = (0..n_search).map(|_| OnceLock::new()).collect();
-    let outputs: Vec<[Slot; 2]> = zs
-        .iter()
-        .map(|_| [OnceLock::new(), OnceLock::new()])
-        .collect();
-    let next = AtomicUsize::new(0);
-    let first_done = (Mutex::new(false), Condvar::new());
-    let work = |w: &mut Worker| {
-        loop {
-            let i = next.fetch_add(1, Ordering::Relaxed);
-            if i >= total {
-                break;
-            }
-            if i < n_search {
-                let r = search_job(
-                    w,
-                    passes.frame,
-                    passes.target,
-                    passes.sides[i],
-                    passes.channels,
-                    passes.fill,
-                );
-                let _ = features[i].set(r);
-                if i == 0 {
-                    let (done, cv) = &first_done;
-                    *done.lock().unwrap_or_else(|e| e.into_inner()) = true;
-                    cv.notify_all();
+    let outs = on_lanes(lanes, crops, times, &branches, |w, &(k, branch)| {
+        branch_job(w, zs[k].z, x, branch)
+    })?;
+    let mut heads: Vec<Head> = Vec::with_capacity(zs.len());
+    for ((_, branch), out) in branches.iter().zip(outs) {
+        match branch {
+            Branch::Classes => heads.push((out, None)),
+            Branch::Boxes => {
+                if let Some(h) = heads.last_mut() {
+                    h.1 = Some(out);
                 }
-            } else {
-                let (done, cv) = &first_done;
-                let mut ready = done.lock().unwrap_or_else(|e| e.into_inner());
-                while !*ready {
-                    ready = cv.wait(ready).unwrap_or_else(|e| e.into_inner());
-                }
-                drop(ready);
-                let (k, branch) = branches[i - n_search];
-                let r = match features.first().and_then(|f| f.get()) {
-                    Some(Ok(x)) => branch_job(w, zs[k].z, x, branch),
-                    _ => Err(BackboneError::Inference {
-                        stage: "head",
-                        message: "the search pass failed".into(),
-                    }),
-                };
-                let _ = outputs[k][branch as usize].set(r);
             }
         }
-    };
-    // No more lanes than passes that can run at once (the search passes, or the head branches
-    // after the first of them): a second lane for work that must wait for the one search pass
-    // only moves it to another core (`nano` with one head job on two threads, Dog1 +
-    // MotorRolling: 8.9–9.6 ms a frame against 7.7–8.0 on one lane).
-    let mut workers = workers(lanes, crops, n_search.max(branches.len()));
-    if workers.len() > 1 {
-        workers.par_iter_mut().for_each(work);
-    } else {
-        workers.iter_mut().for_each(work);
     }
-    for w in &workers {
-        times.add(&w.times);
-    }
-    let missing = || TrackError::Unavailable("a network pass did not run".into());
-    let features = features
-        .into_iter()
-        .map(|f| f.into_inner().ok_or_else(missing)?.map_err(backbone_err))
-        .collect::<Result<Vec<_>, _>>()?;
-    let heads = outputs
-        .into_iter()
-        .map(|[cls, loc]| {
-            let cls = cls
-                .into_inner()
-                .ok_or_else(missing)?
-                .map_err(backbone_err)?;
-            let loc = loc.into_inner().transpose().map_err(backbone_err)?;
-            Ok((cls, loc))
-        })
-        .collect::<Result<Vec<_>, TrackError>>()?;
     Ok((features, heads))
 }
 
@@ -317,9 +258,9 @@ fn head_job(w: &mut Worker, z: &Array3<f32>, x: &Array3<f32>) -> Result<HeadOutp
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Branch {
     /// Class logits ([`HeadOutput::cls`]).
-    Classes = 0,
+    Classes,
     /// Box distances ([`HeadOutput::loc`]).
-    Boxes = 1,
+    Boxes,
 }
 
 /// Runs one branch of the head on one template/search pair.
@@ -469,6 +410,7 @@ impl NanoTracker {
         let mut nets = Networks::load(&dir).map_err(backbone_err)?;
         let lanes = params.lanes.max(1);
         nets.set_lanes(lanes);
+        nets.set_split(lanes > 1);
         let h = hanning(SCORE_CELLS);
         let power = params.window_power as f32;
         let hann = Array2::from_shape_fn((SCORE_CELLS, SCORE_CELLS), |(i, j)| {

@@ -115,6 +115,8 @@ pub struct Networks {
     cls_plan: Arc<Plan>,
     loc_plan: Arc<Plan>,
     lanes: Vec<Lane>,
+    /// See [`Networks::set_split`].
+    split: bool,
 }
 
 impl std::fmt::Debug for Networks {
@@ -287,6 +289,7 @@ impl Networks {
             cls_plan: branch("output1", 2)?,
             loc_plan: branch("output2", 4)?,
             lanes: Vec::new(),
+            split: false,
         };
         nets.set_lanes(1);
         Ok(nets)
@@ -296,11 +299,24 @@ impl Networks {
     pub fn set_lanes(&mut self, n: usize) {
         self.lanes.truncate(n.max(1));
         while self.lanes.len() < n.max(1) {
+            let mut search = Runner::new(&self.search_plan);
+            search.state.set_split(self.split);
             self.lanes.push(Lane {
-                search: Runner::new(&self.search_plan),
+                search,
                 cls: Runner::new(&self.cls_plan),
                 loc: Runner::new(&self.loc_plan),
             });
+        }
+    }
+
+    /// Whether the backbone passes (template, and search on every lane) split their large
+    /// convolutions over two threads of the current rayon pool (see [`State::set_split`]; the
+    /// results are the same either way).
+    pub fn set_split(&mut self, split: bool) {
+        self.split = split;
+        self.template.state.set_split(split);
+        for lane in &mut self.lanes {
+            lane.search.state.set_split(split);
         }
     }
 
