@@ -78,6 +78,19 @@
 //! Dog1: crop and mean 11.8 % → 5.5 % of a frame, tract's depthwise convolutions 38 %, its matrix
 //! products about 25 %.
 
+//!
+//! # rotrack's own inference (2026-12-18)
+//!
+//! tract is replaced by [`onnx`], [`graph`] and [`kernels`]; the head's branches run as separate
+//! passes and R's rotated templates only their classification branch
+//! ([`crate::tracking::nano::RotationParams::shared_boxes`]). Cost and the effect of D, S, R on
+//! the 20 dev sequences (`tests/backbone_devset.rs`, ms a frame; crop / backbone / head summed
+//! over two lanes, update wall time; mean IoU, zero-overlap frames, polygon-annotated 7): `nano`
+//! 0.67 / 3.24 / 1.64 / 5.06 ms, 0.710 / 154 / 0.747; `nano-d` 0.709 / 152 / 0.745; `nano-ds`
+//! 0.709 / 148 / 0.745; `nano-r` 0.685 / 199 / 0.709; `nano-dsr` 0.69 / 3.29 / 4.54 (5 class
+//! passes, 1 box pass) / 7.15 ms, 0.682 / 135 / 0.710. Details: `benches/RESULTS.md`, thirteenth
+//! pass.
+
 pub mod crop;
 pub mod graph;
 pub mod kernels;
