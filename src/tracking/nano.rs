@@ -132,9 +132,9 @@ impl Default for RotationParams {
     }
 }
 
-/// Parameters of [`NanoTracker`]. Defaults are NanoTrack v2's `configv2.yaml` (exemplar 127,
+/// Parameters of [`crate::backbone::nano::NanoTracker`]. Defaults are NanoTrack v2's `configv2.yaml` (exemplar 127,
 /// instance 255, stride 16 and the 16×16 score map are fixed by the networks: see
-/// [`super::network`]) with D, S and R off.
+/// [`crate::backbone::network`]) with D, S and R off.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NanoParams {
