@@ -386,7 +386,13 @@ impl<'g> Planner<'g> {
         if weights.len() != cout * cin_g * kh * kw {
             return Err(Self::unsupported(node, "weight count"));
         }
+        let packed = if kind == ConvKind::Pointwise {
+            kernels::pack_rows(weights, cout, cin)
+        } else {
+            Vec::new()
+        };
         let filter = Filter {
+            packed,
             weights: weights.to_vec(),
             bias,
             act: Act::Identity,

@@ -170,6 +170,8 @@ pub enum ConvKind {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Filter {
     pub weights: Vec<f32>,
+    /// A pointwise convolution's weights as [`pack_rows`] arranges them (else empty).
+    pub packed: Vec<f32>,
     pub bias: Vec<f32>,
     pub act: Act,
 }
@@ -303,12 +305,117 @@ fn bias_act(y: &mut [f32], plane: usize, bias: &[f32], act: Act) {
 
 /// Pointwise (1×1, stride 1, no padding) convolution of the output channels in `channels`, into
 /// `y` (their planes): `weights (cout × cin) · x (cin × hw)` for those rows, plus bias, then the
-/// activation.
+/// activation. The product runs in the AVX2 panel kernel when the CPU has it and `hw` is a
+/// multiple of 16 (every map of the networks but the 1×1 channel attention), else through
+/// `matrixmultiply`; the two round differently, so results depend on the CPU.
 pub fn pointwise(x: &[f32], g: &ConvShape, f: &Filter, channels: Range<usize>, y: &mut [f32]) {
     let hw = g.h * g.w;
+    #[cfg(target_arch = "x86_64")]
+    if hw.is_multiple_of(panel::COLS)
+        && f.packed.len() == g.cout.div_ceil(panel::ROWS) * panel::ROWS * g.cin
+        && x.len() >= g.cin * hw
+        && y.len() >= channels.len() * hw
+        && channels.end <= g.cout
+        && f.bias.len() >= g.cout
+        && std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("fma")
+    {
+        // SAFETY: the CPU has AVX2 and FMA (checked above), and the lengths checked above are
+        // the ones `panel::pointwise` reads and writes.
+        unsafe { panel::pointwise(x, g.cin, hw, &f.packed, channels.clone(), y) };
+        bias_act(y, hw, &f.bias[channels], f.act);
+        return;
+    }
     let rows = &f.weights[channels.start * g.cin..channels.end * g.cin];
     matmul(rows, x, y, channels.len(), g.cin, hw);
     bias_act(y, hw, &f.bias[channels], f.act);
+}
+
+/// Weights `(cout, cin)` of a pointwise convolution rearranged for the AVX2 kernel: panels of
+/// [`panel::ROWS`] output rows stored input channel by input channel (`panel[k·ROWS + r]` is the
+/// weight of row `ROWS·p + r` for input `k`), the last panel padded with zero rows.
+pub fn pack_rows(weights: &[f32], cout: usize, cin: usize) -> Vec<f32> {
+    let rows = panel::ROWS;
+    let mut out = vec![0.0; cout.div_ceil(rows) * rows * cin];
+    for (row, w) in weights.chunks_exact(cin.max(1)).enumerate().take(cout) {
+        let (p, r) = (row / rows, row % rows);
+        for (k, &v) in w.iter().enumerate() {
+            out[(p * cin + k) * rows + r] = v;
+        }
+    }
+    out
+}
+
+/// The pointwise kernel for x86-64 with AVX2 and FMA: blocks of 6 output rows × 16 columns, held
+/// in twelve vector registers across the whole input depth, reading `x` in place (one 16-column
+/// strip of it stays in the L1 cache across the row panels) and storing each value once, with
+/// bias and activation. `matrixmultiply` packs both operands on every call instead.
+mod panel {
+    #[cfg(target_arch = "x86_64")]
+    use super::Range;
+
+    /// Output rows of one panel.
+    pub const ROWS: usize = 6;
+    /// Output columns of one block.
+    pub const COLS: usize = 16;
+
+    /// The product part of [`super::pointwise`] (no bias, no activation) with weights packed
+    /// by [`super::pack_rows`].
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA; `hw` a multiple of [`COLS`]; `x` at least `cin · hw`
+    /// long; `packed` holding the panels of every row up to `channels.end`; `y` at least
+    /// `channels.len() · hw` long.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn pointwise(
+        x: &[f32],
+        cin: usize,
+        hw: usize,
+        packed: &[f32],
+        channels: Range<usize>,
+        y: &mut [f32],
+    ) {
+        use std::arch::x86_64::*;
+        let first = channels.start / ROWS;
+        let last = channels.end.div_ceil(ROWS);
+        for col in (0..hw).step_by(COLS) {
+            for p in first..last {
+                let panel = packed[p * cin * ROWS..][..cin * ROWS].as_ptr();
+                let mut acc = [[_mm256_setzero_ps(); 2]; ROWS];
+                for k in 0..cin {
+                    // SAFETY (caller): row k of x has hw ≥ col + COLS values; the panel has
+                    // cin · ROWS weights.
+                    let (b0, b1, w) = unsafe {
+                        let xs = x.as_ptr().add(k * hw + col);
+                        (
+                            _mm256_loadu_ps(xs),
+                            _mm256_loadu_ps(xs.add(8)),
+                            panel.add(k * ROWS),
+                        )
+                    };
+                    for (r, a) in acc.iter_mut().enumerate() {
+                        // SAFETY: r < ROWS, inside this input channel's weights.
+                        let wr = unsafe { _mm256_broadcast_ss(&*w.add(r)) };
+                        a[0] = _mm256_fmadd_ps(wr, b0, a[0]);
+                        a[1] = _mm256_fmadd_ps(wr, b1, a[1]);
+                    }
+                }
+                for (r, a) in acc.iter().enumerate() {
+                    let row = p * ROWS + r;
+                    if !channels.contains(&row) {
+                        continue;
+                    }
+                    let out = &mut y[(row - channels.start) * hw + col..][..COLS];
+                    // SAFETY: `out` holds COLS = 2 × 8 values.
+                    unsafe {
+                        _mm256_storeu_ps(out.as_mut_ptr(), a[0]);
+                        _mm256_storeu_ps(out.as_mut_ptr().add(8), a[1]);
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// The phase planes of every input channel, for [`general`].
@@ -434,6 +541,7 @@ mod tests {
 
     fn filter(weights: Vec<f32>, bias: Vec<f32>) -> Filter {
         Filter {
+            packed: Vec::new(),
             weights,
             bias,
             act: Act::Identity,
@@ -506,6 +614,23 @@ mod tests {
         let mut part = vec![0.0; 3 * 20];
         pointwise(&x, &g, &f, 4..7, &mut part);
         assert_eq!(part, y[4 * 20..]);
+    }
+
+    #[test]
+    fn packed_pointwise_matches_direct_convolution_on_any_row_range() {
+        // 13 rows: two full panels of 6 and one padded; 48 columns: three blocks of 16.
+        let g = shape((10, 13), (6, 8), 1, 1, 0);
+        let (x, w, b) = (values(10 * 48, 13), values(13 * 10, 14), values(13, 15));
+        let want = reference(&x, &g, &w, &b, 1);
+        let mut f = filter(w, b);
+        f.packed = pack_rows(&f.weights, 13, 10);
+        let mut y = vec![0.0; 13 * 48];
+        pointwise(&x, &g, &f, 0..13, &mut y);
+        assert_close(&y, &want);
+        // A range that starts and ends inside panels gives the same values for its rows.
+        let mut part = vec![0.0; 6 * 48];
+        pointwise(&x, &g, &f, 4..10, &mut part);
+        assert_eq!(part, y[4 * 48..10 * 48]);
     }
 
     #[test]
