@@ -672,12 +672,10 @@ impl NanoTracker {
             let x = features
                 .first()
                 .ok_or_else(|| TrackError::Unavailable("missing search features".into()))?;
-            let lane = self.nets.lanes_mut().first_mut();
-            let lane = lane.ok_or_else(|| TrackError::Unavailable("no lane".into()))?;
-            let t0 = Instant::now();
-            let loc = lane.boxes(z.view(), x.view()).map_err(backbone_err)?;
-            self.times.head += t0.elapsed();
-            self.times.box_runs += 1;
+            let loc = self
+                .on_lanes(&[Branch::Boxes], |w, &b| branch_job(w, z, x, b))?
+                .pop()
+                .ok_or_else(|| TrackError::Unavailable("missing box head output".into()))?;
             let tp = Instant::now();
             angle_outs[win_angle].loc = loc;
             angle_maps[win_angle] = self.score(&angle_outs[win_angle], tw, th);

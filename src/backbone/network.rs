@@ -226,11 +226,7 @@ impl Lane {
         template: ArrayView3<f32>,
         search: ArrayView3<f32>,
     ) -> Result<Array3<f32>, BackboneError> {
-        let inputs = [(template, TEMPLATE_FEATURES), (search, SEARCH_FEATURES)];
-        let mut out = self
-            .cls
-            .run("head", &inputs, &[[2, SCORE_CELLS, SCORE_CELLS]])?;
-        Ok(out.remove(0))
+        branch(&mut self.cls, template, search, 2)
     }
 
     /// The head's box branch alone: [`HeadOutput::loc`].
@@ -239,12 +235,20 @@ impl Lane {
         template: ArrayView3<f32>,
         search: ArrayView3<f32>,
     ) -> Result<Array3<f32>, BackboneError> {
-        let inputs = [(template, TEMPLATE_FEATURES), (search, SEARCH_FEATURES)];
-        let mut out = self
-            .loc
-            .run("head", &inputs, &[[4, SCORE_CELLS, SCORE_CELLS]])?;
-        Ok(out.remove(0))
+        branch(&mut self.loc, template, search, 4)
     }
+}
+
+/// Runs one branch of the head (its plan in `runner`), whose output has `channels` maps.
+fn branch(
+    runner: &mut Runner,
+    template: ArrayView3<f32>,
+    search: ArrayView3<f32>,
+    channels: usize,
+) -> Result<Array3<f32>, BackboneError> {
+    let inputs = [(template, TEMPLATE_FEATURES), (search, SEARCH_FEATURES)];
+    let mut out = runner.run("head", &inputs, &[[channels, SCORE_CELLS, SCORE_CELLS]])?;
+    Ok(out.remove(0))
 }
 
 impl Networks {
