@@ -16,7 +16,7 @@ use crate::imaging::Planar;
 use crate::tracking::consistency::{
     Displacement, fuse_maps, gaussian_weights, nearest_angles, pick_candidate,
 };
-use crate::tracking::nano::{ChannelOrder, NanoParams};
+use crate::tracking::nano::{AngleScoring, ChannelOrder, NanoParams};
 use crate::tracking::{Estimate, TrackError, Tracker};
 
 /// Pixels of the search crop per score-map cell (the backbone's total stride).
@@ -307,6 +307,8 @@ struct Target {
     h: f64,
     /// Current angle (radians; stays 0 without R).
     angle: f64,
+    /// The angle at initialisation (radians).
+    initial_angle: f64,
     /// Template features per bank angle (one entry without R).
     bank: Vec<Array3<f32>>,
     /// Relative angle of each bank entry (radians).
@@ -397,6 +399,117 @@ fn upright(r: RotatedRect) -> RotatedRect {
         (r.h, r.w)
     };
     RotatedRect::new(r.cx, r.cy, w, h, r.angle - k * quarter)
+}
+
+/// Cosine similarity of each bank template's features with the search features `x` sampled on the
+/// template's grid around `at` (the target's offset from the crop centre, in cells), cells
+/// weighted by a Gaussian of σ `focus` times the target's half sides `size` (cells; 0: uniform).
+fn feature_similarity(
+    bank: &[Array3<f32>],
+    x: &Array3<f32>,
+    at: (f64, f64),
+    size: (f64, f64),
+    focus: f64,
+) -> Vec<f64> {
+    let (ch, rows, cols) = x.dim();
+    let n = TEMPLATE_CELLS;
+    let half = (SCORE_CELLS / 2) as f64;
+    let tmpl_half = (n / 2) as f64;
+    let sample = |c: usize, r: f64, q: f64| -> f32 {
+        let (r0, q0) = (r.floor(), q.floor());
+        let (fr, fq) = ((r - r0) as f32, (q - q0) as f32);
+        let tap = |rr: f64, qq: f64| -> f32 {
+            if rr < 0.0 || qq < 0.0 || rr >= rows as f64 || qq >= cols as f64 {
+                0.0
+            } else {
+                x[[c, rr as usize, qq as usize]]
+            }
+        };
+        (1.0 - fr) * ((1.0 - fq) * tap(r0, q0) + fq * tap(r0, q0 + 1.0))
+            + fr * ((1.0 - fq) * tap(r0 + 1.0, q0) + fq * tap(r0 + 1.0, q0 + 1.0))
+    };
+    if !(at.0.is_finite() && at.1.is_finite()) {
+        return vec![0.0; bank.len()];
+    }
+    let mut window = Array3::<f32>::zeros((ch, n, n));
+    for c in 0..ch {
+        for i in 0..n {
+            for j in 0..n {
+                let r = half + at.1 + i as f64 - tmpl_half;
+                let q = half + at.0 + j as f64 - tmpl_half;
+                window[[c, i, j]] = sample(c, r, q);
+            }
+        }
+    }
+    let weight = Array2::from_shape_fn((n, n), |(i, j)| {
+        if focus <= 0.0 {
+            return 1.0f64;
+        }
+        let (sx, sy) = (
+            (focus * size.0 / 2.0).max(1e-3),
+            (focus * size.1 / 2.0).max(1e-3),
+        );
+        let (dx, dy) = (j as f64 - tmpl_half, i as f64 - tmpl_half);
+        (-0.5 * (dx * dx / (sx * sx) + dy * dy / (sy * sy))).exp()
+    });
+    let cosine = |z: &Array3<f32>| -> f64 {
+        if z.dim() != window.dim() {
+            return 0.0;
+        }
+        let (mut zw, mut zz, mut ww) = (0.0f64, 0.0f64, 0.0f64);
+        for c in 0..ch {
+            for i in 0..n {
+                for j in 0..n {
+                    let (a, b, g) = (
+                        z[[c, i, j]] as f64,
+                        window[[c, i, j]] as f64,
+                        weight[[i, j]],
+                    );
+                    zw += g * a * b;
+                    zz += g * a * a;
+                    ww += g * b * b;
+                }
+            }
+        }
+        let d = (zz * ww).sqrt();
+        if d > 0.0 && d.is_finite() {
+            zw / d
+        } else {
+            0.0
+        }
+    };
+    bank.iter().map(cosine).collect()
+}
+
+/// R's turn from the bank's similarities `sim` (upright entry: relative angle 0): each rotated
+/// entry's evidence is the moving average (memory `decay`) of its lead over the upright one, and
+/// the entry with the most evidence beyond `margin` wins (0 when none has).
+fn evidence_turn(
+    sim: &[f64],
+    angles: &[f64],
+    evidence: &mut [f64],
+    margin: f64,
+    decay: f64,
+    away: impl Fn(f64) -> bool,
+) -> f64 {
+    let Some(up) = angles.iter().position(|a| a.abs() < 1e-9) else {
+        return 0.0;
+    };
+    let decay = decay.clamp(0.0, 1.0);
+    let mut best = (0.0, 0.0);
+    for ((&s, &a), e) in sim.iter().zip(angles).zip(evidence.iter_mut()) {
+        if a.abs() < 1e-9 {
+            *e = 0.0;
+            continue;
+        }
+        let d = s - sim[up];
+        *e = decay * *e + (1.0 - decay) * if d.is_finite() { d } else { 0.0 };
+        let m = if away(a) { margin } else { 0.0 };
+        if *e - m > best.1 {
+            best = (a, *e - m);
+        }
+    }
+    best.0
 }
 
 fn backbone_err(e: super::network::BackboneError) -> TrackError {
@@ -527,12 +640,16 @@ impl NanoTracker {
         let target: &Target = t;
         // Middle scale: every angle of the bank in use. Its head passes start as soon as the middle
         // search pass is done, while other lanes may still run S's backbone passes.
-        let angle_idx = if p.rotation.enabled {
-            let k = p.rotation.per_frame.clamp(1, t.bank.len());
-            nearest_angles(&t.bank_angles, 0.0, k)
+        // Head passes per frame: the nearest bank angles when the head ranks them, else (no R, or
+        // R scored on the features) the upright template alone.
+        let turning =
+            p.rotation.enabled && t.w.max(t.h) >= p.rotation.min_elongation * t.w.min(t.h);
+        let head_angles = if turning && p.rotation.scoring == AngleScoring::Head {
+            p.rotation.per_frame
         } else {
-            vec![0]
+            1
         };
+        let angle_idx = nearest_angles(&t.bank_angles, 0.0, head_angles.clamp(1, t.bank.len()));
         let upright = angle_idx
             .iter()
             .position(|&a| target.bank_angles[a].abs() < 1e-9);
@@ -769,8 +886,35 @@ impl NanoTracker {
                 centre.y.clamp(0.0, (fh - 1.0).max(0.0)),
             );
         }
-        if p.rotation.enabled {
-            let rel = t.bank_angles[angle_idx[win_angle]];
+        if turning {
+            let rel = match p.rotation.scoring {
+                AngleScoring::Head => t.bank_angles[angle_idx[win_angle]],
+                AngleScoring::Features => {
+                    let x = features
+                        .first()
+                        .ok_or_else(|| TrackError::Unavailable("missing search features".into()))?;
+                    let at = (dx * scale_factor / STRIDE, dy * scale_factor / STRIDE);
+                    if score >= p.rotation.min_score {
+                        let r = &p.rotation;
+                        let size = (tw / STRIDE, th / STRIDE);
+                        let sim = feature_similarity(&t.bank, x, at, size, r.feature_focus);
+                        let ev = &mut t.angle_evidence;
+                        let (now, a0) = (t.angle, t.initial_angle);
+                        let off = |a: f64| crate::geometry::wrap_angle(a - a0).abs();
+                        let away = |rel: f64| !r.free_return || off(now + rel) > off(now);
+                        evidence_turn(
+                            &sim,
+                            &t.bank_angles,
+                            ev,
+                            r.feature_margin,
+                            r.evidence_decay,
+                            away,
+                        )
+                    } else {
+                        0.0
+                    }
+                }
+            };
             t.angle = crate::geometry::wrap_angle(t.angle + p.rotation.angle_lr * rel);
             for (i, &a) in angle_idx.iter().enumerate() {
                 t.angle_evidence[a] = angle_evidence[i];
@@ -849,6 +993,7 @@ impl Tracker for NanoTracker {
             w: region.w,
             h: region.h,
             angle: region.angle,
+            initial_angle: region.angle,
             angle_evidence: vec![0.0; bank.len()],
             bank,
             bank_angles,
@@ -885,6 +1030,66 @@ impl Tracker for NanoTracker {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn feature_similarity_samples_the_template_grid_at_fractional_offsets() {
+        // Search features linear in the column: bilinear sampling is exact, so the template
+        // equal to the window half a cell right of the centre scores 1.
+        let x = Array3::from_shape_fn((2, SCORE_CELLS, SCORE_CELLS), |(c, _, q)| {
+            (q + 1) as f32 * (c + 1) as f32
+        });
+        let n = TEMPLATE_CELLS;
+        let half = (SCORE_CELLS / 2) as f64;
+        let aligned = Array3::from_shape_fn((2, n, n), |(c, _, j)| {
+            ((half + 0.5 + j as f64 - (n / 2) as f64) + 1.0) as f32 * (c + 1) as f32
+        });
+        let other = Array3::from_shape_fn((2, n, n), |(c, i, _)| (i + 1) as f32 * (2 - c) as f32);
+        let bank = [other, aligned];
+        for focus in [0.0, 1.0] {
+            let sim = feature_similarity(&bank, &x, (0.5, 0.0), (4.0, 3.0), focus);
+            assert!((sim[1] - 1.0).abs() < 1e-6, "{sim:?}");
+            assert!(sim[0] < 0.99, "{sim:?}");
+        }
+        let sim = feature_similarity(&bank, &x, (f64::NAN, 0.0), (4.0, 3.0), 1.0);
+        assert_eq!(sim, vec![0.0, 0.0]);
+    }
+
+    #[test]
+    fn evidence_turn_needs_a_lead_beyond_the_margin_unless_turning_back() {
+        let angles = [-0.2, 0.0, 0.2];
+        let always = |_: f64| true;
+        let mut ev = [0.0; 3];
+        assert_eq!(
+            evidence_turn(&[0.5, 0.5, 0.54], &angles, &mut ev, 0.05, 0.0, always),
+            0.0
+        );
+        assert_eq!(
+            evidence_turn(&[0.5, 0.5, 0.56], &angles, &mut ev, 0.05, 0.0, always),
+            0.2
+        );
+        // With memory 0.5 a lead of 0.08 must last two frames: 0.04, then 0.06.
+        let mut ev = [0.0; 3];
+        assert_eq!(
+            evidence_turn(&[0.58, 0.5, 0.5], &angles, &mut ev, 0.05, 0.5, always),
+            0.0
+        );
+        assert_eq!(
+            evidence_turn(&[0.58, 0.5, 0.5], &angles, &mut ev, 0.05, 0.5, always),
+            -0.2
+        );
+        assert_eq!(ev[1], 0.0);
+        // A turn that is not "away" needs no margin.
+        let mut ev = [0.0; 3];
+        let back = |rel: f64| rel > 0.0;
+        assert_eq!(
+            evidence_turn(&[0.51, 0.5, 0.5], &angles, &mut ev, 0.05, 0.0, back),
+            -0.2
+        );
+        assert_eq!(
+            evidence_turn(&[0.5, 0.5, 0.5], &angles, &mut ev, 0.05, 0.0, back),
+            0.0
+        );
+    }
 
     #[test]
     fn grid_and_box_decoding_follow_the_centre_offset_convention() {

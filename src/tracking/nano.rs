@@ -112,6 +112,50 @@ pub struct RotationParams {
     /// computed only when a rotated template wins. The two branches share no computation, so
     /// this halves a rotated template's head pass.
     pub shared_boxes: bool,
+    /// How the bank's angles are scored each frame. The R presets use
+    /// [`AngleScoring::Features`]: `rotrack bench` on the 7 polygon-annotated sequences (`--mode
+    /// ope`, mean IoU) `nano-dsr` 0.707 with the head's maps, 0.715 with the features, and on the
+    /// 20 dev sequences (`--mode both`, AUC / mean IoU / failures) 0.673 / 0.682 / 3 (harness) →
+    /// 0.687 / 0.697 / 2 with margin 0.02, focus 1, elongation 1.25; a frame costs one head pass
+    /// instead of six. Synthetic rotating sequence (`tests/backbone_synth.rs`): mean IoU 0.810 →
+    /// 0.852, angle error 9.5° → 6.3°.
+    pub scoring: AngleScoring,
+    /// [`AngleScoring::Features`]: subtracted from every rotated template's evidence (cosine
+    /// similarity lead over the upright template, see `evidence_decay`) when the angles are
+    /// ranked. Polygon-annotated 7, mean IoU (no focus, no elongation gate): 0 0.715, 0.01 0.723,
+    /// 0.03 0.723. On 8 dev sequences (Couple, Dog1, DragonBaby, bag, book, car_vot2014,
+    /// dtb70_Surfing06, traffic; focus 1, elongation 1.25, `--mode ope` mean IoU): 0.04 0.762,
+    /// with `free_return` 0.776, 0.06 with it 0.785 (`nano`: 0.785), which the presets use: the
+    /// upright-annotated targets (Dog1 0.795 at 0.02, 0.833 at 0.06 with `free_return`; `nano`
+    /// 0.831) pay for every turn the features suggest.
+    pub feature_margin: f64,
+    /// [`AngleScoring::Features`]: the similarity weighs template cells by a Gaussian centred on
+    /// the target with σ this many times its half sides (the context around the target turns
+    /// with the crop but not in the scene); 0 weighs every cell alike. Polygon-annotated 7 (margin
+    /// 0.01, elongation 1.25): 0 0.736, 1 0.745, 2 0.739; the presets use 1.
+    pub feature_focus: f64,
+    /// [`AngleScoring::Features`]: `feature_margin` only holds back turns away from the initial
+    /// angle; a turn back towards it needs no margin.
+    pub free_return: bool,
+    /// R holds the angle (and runs no rotated template) while the target's longer side is less
+    /// than this many times its shorter one: a near-square box looks the same a quarter turn on,
+    /// and a round target's angle is undefined, so turning them only follows texture (the ball of
+    /// ball_vot2014, whose ground truth stays upright, spun the estimate to 20–30°). 1 = always.
+    /// Polygon-annotated 7, margin 0.01: 1 0.723, 1.25 0.736 (with the head's maps 0.707 → 0.716).
+    pub min_elongation: f64,
+}
+
+/// What ranks R's bank angles.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AngleScoring {
+    /// A classification head pass per bank angle (the paper's score maps); the best-ranked
+    /// angle's map also places the target.
+    Head,
+    /// The upright template places the target; the angle is then ranked by the cosine
+    /// similarity of each bank template's backbone features with the search features sampled
+    /// at the new position (no extra network pass).
+    Features,
 }
 
 impl Default for RotationParams {
@@ -128,6 +172,11 @@ impl Default for RotationParams {
             evidence_decay: 0.0,
             min_score: 0.0,
             shared_boxes: false,
+            scoring: AngleScoring::Head,
+            feature_margin: 0.0,
+            feature_focus: 0.0,
+            free_return: false,
+            min_elongation: 1.0,
         }
     }
 }
@@ -239,7 +288,11 @@ pub fn preset(name: &str) -> Option<NanoParams> {
         enabled: true,
         min_score: 0.9,
         sigma: 0.0,
-        shared_boxes: true,
+        scoring: AngleScoring::Features,
+        feature_margin: 0.06,
+        feature_focus: 1.0,
+        free_return: true,
+        min_elongation: 1.25,
         ..RotationParams::default()
     };
     Some(match name {
