@@ -60,10 +60,10 @@ fn nano_dsr_follows_a_rotating_target() {
     );
 }
 
-/// Measured 0.810 (nano: 0.670) with rotrack's own inference on x86-64 and the presets' OpenCV
-/// constants (0.793 with tract 0.23.10 before `rotation.shared_boxes`; 0.867 and 0.681 with
+/// Measured 0.852 (nano: 0.670) with R scored on the backbone features (0.810 with head-scored R,
+/// rotrack's own inference on x86-64 and the presets' OpenCV constants; 0.793 with tract 0.23.10 before `rotation.shared_boxes`; 0.867 and 0.681 with
 /// `configv2.yaml`'s); the margin absorbs float and platform differences, not a weaker tracker.
 const BOUND_DSR: f64 = 0.70;
-/// Measured 9.5° (11.4° with tract before `rotation.shared_boxes`, 6.7° with `configv2.yaml`'s
+/// Measured 6.3° with feature-scored R (head-scored: 9.5°, 11.4° with tract before `rotation.shared_boxes`, 6.7° with `configv2.yaml`'s
 /// constants; nano, which never rotates: 41.3°).
 const BOUND_ANGLE_DEG: f64 = 20.0;

@@ -49,7 +49,9 @@ impl Default for ScaleParams {
 ///
 /// The search crop is rotated by the current angle estimate, so one backbone run serves every
 /// angle; the bank holds template features at the *relative* angles `k·step_deg`,
-/// `k = −half_bank..=half_bank`, and each frame the head runs on the `per_frame` of them nearest 0.
+/// `k = −half_bank..=half_bank`. Each frame either the head runs on the `per_frame` of them nearest
+/// 0 ([`AngleScoring::Head`]) or their backbone features are compared with the search features
+/// at the target ([`AngleScoring::Features`], the presets).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RotationParams {
@@ -107,7 +109,7 @@ pub struct RotationParams {
     /// mean, which moved `nano` by less than 0.001); the synthetic rotating sequence is unchanged
     /// (`nano-dsr` 0.804, 10.5° with `sigma` 1.27; 0.793, 11.4° with 0).
     pub min_score: f64,
-    /// Rotated templates run only the head's classification branch and are scored with the
+    /// [`AngleScoring::Head`]: rotated templates run only the head's classification branch and are scored with the
     /// upright template's boxes (for the scale/aspect penalty); the winner's own boxes are
     /// computed only when a rotated template wins. The two branches share no computation, so
     /// this halves a rotated template's head pass.
@@ -256,7 +258,9 @@ impl Default for NanoParams {
 /// constants; with the ones below (harness, 20 dev sequences, `--mode both`, AUC / mean IoU /
 /// failures): `nano` 0.699 / 0.710 / 4 (before 0.688 / 0.699 / 3), `nano-dsr` 0.672 / 0.681 / 2
 /// (before 0.666 / 0.675 / 4), OpenCV NanoTrack 0.702 / 0.713 / 3 (synthetic rotating sequence:
-/// `nano-dsr` mean IoU 0.793, angle error 11.4°).
+/// `nano-dsr` mean IoU 0.793, angle error 11.4°). With R scored on the backbone features
+/// ([`AngleScoring::Features`], 2026-12-18, same harness, same run): `nano-dsr` 0.698 / 0.709 / 3,
+/// rotated 7 0.742 (NanoTrack 0.743), synthetic rotating sequence 0.852 / 6.3°.
 pub fn preset(name: &str) -> Option<NanoParams> {
     // The tracking constants OpenCV's `TrackerNano` uses on the same networks, which measured
     // better than `configv2.yaml`'s (`tests/backbone_devset.rs`, 20 dev sequences, mean IoU /
@@ -288,6 +292,8 @@ pub fn preset(name: &str) -> Option<NanoParams> {
         enabled: true,
         min_score: 0.9,
         sigma: 0.0,
+        // Used when `scoring` is switched to the head (as measured before the feature scoring).
+        shared_boxes: true,
         scoring: AngleScoring::Features,
         feature_margin: 0.06,
         feature_focus: 1.0,
