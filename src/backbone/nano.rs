@@ -16,7 +16,7 @@ use crate::imaging::Planar;
 use crate::tracking::consistency::{
     Displacement, fuse_maps, gaussian_weights, nearest_angles, pick_candidate,
 };
-use crate::tracking::nano::{AngleScoring, ChannelOrder, NanoParams};
+use crate::tracking::nano::{AngleScoring, ChannelOrder, NanoParams, RotationParams};
 use crate::tracking::{Estimate, TrackError, Tracker};
 
 /// Pixels of the search crop per score-map cell (the backbone's total stride).
@@ -481,6 +481,40 @@ fn feature_similarity(
     bank.iter().map(cosine).collect()
 }
 
+/// A rotated bank entry's R evidence after this frame: the moving average (memory `decay`,
+/// clamped to 0..=1; 0 keeps this frame alone) of its lead over the upright template (a
+/// non-finite lead counts as none). See [`crate::tracking::nano::RotationParams::evidence_decay`].
+fn updated_evidence(previous: f64, lead: f64, decay: f64) -> f64 {
+    let decay = decay.clamp(0.0, 1.0);
+    let lead = if lead.is_finite() { lead } else { 0.0 };
+    decay * previous + (1.0 - decay) * lead
+}
+
+/// R's turn scored on the features ([`AngleScoring::Features`]): the bank's similarities at the
+/// target's offset `at` (cells, size `size` in cells) ranked by [`evidence_turn`], the margin held
+/// against turns away from the initial angle when `free_return` is set.
+fn feature_turn(
+    t: &mut Target,
+    x: &Array3<f32>,
+    at: (f64, f64),
+    size: (f64, f64),
+    r: &RotationParams,
+) -> f64 {
+    let sim = feature_similarity(&t.bank, x, at, size, r.feature_focus);
+    let (now, a0) = (t.angle, t.initial_angle);
+    let off = |a: f64| crate::geometry::wrap_angle(a - a0).abs();
+    let away = |rel: f64| !r.free_return || off(now + rel) > off(now);
+    let (margin, decay) = (r.feature_margin, r.evidence_decay);
+    evidence_turn(
+        &sim,
+        &t.bank_angles,
+        &mut t.angle_evidence,
+        margin,
+        decay,
+        away,
+    )
+}
+
 /// R's turn from the bank's similarities `sim` (upright entry: relative angle 0): each rotated
 /// entry's evidence is the moving average (memory `decay`) of its lead over the upright one, and
 /// the entry with the most evidence beyond `margin` wins (0 when none has).
@@ -495,15 +529,13 @@ fn evidence_turn(
     let Some(up) = angles.iter().position(|a| a.abs() < 1e-9) else {
         return 0.0;
     };
-    let decay = decay.clamp(0.0, 1.0);
     let mut best = (0.0, 0.0);
     for ((&s, &a), e) in sim.iter().zip(angles).zip(evidence.iter_mut()) {
         if a.abs() < 1e-9 {
             *e = 0.0;
             continue;
         }
-        let d = s - sim[up];
-        *e = decay * *e + (1.0 - decay) * if d.is_finite() { d } else { 0.0 };
+        *e = updated_evidence(*e, s - sim[up], decay);
         let m = if away(a) { margin } else { 0.0 };
         if *e - m > best.1 {
             best = (a, *e - m);
@@ -731,16 +763,14 @@ impl NanoTracker {
             let confident = upright.is_none_or(|i| {
                 angle_maps[i].score[windowed_peaks[i]] as f64 >= p.rotation.min_score
             });
-            let decay = p.rotation.evidence_decay.clamp(0.0, 1.0);
+            let decay = p.rotation.evidence_decay;
             let mut evidence = vec![0.0; angle_maps.len()];
             for (i, &a) in angle_idx.iter().enumerate() {
                 if !confident {
                     evidence[i] = t.angle_evidence[a];
                 } else if rotated(i) {
-                    let d = margins[i] - upright_margin;
-                    let d = if d.is_finite() { d } else { 0.0 };
-                    let e = decay * t.angle_evidence[a] + (1.0 - decay) * d;
-                    evidence[i] = e;
+                    let lead = margins[i] - upright_margin;
+                    evidence[i] = updated_evidence(t.angle_evidence[a], lead, decay);
                 }
             }
             let peaks: Vec<f64> = (0..angle_maps.len())
@@ -894,22 +924,9 @@ impl NanoTracker {
                         .first()
                         .ok_or_else(|| TrackError::Unavailable("missing search features".into()))?;
                     let at = (dx * scale_factor / STRIDE, dy * scale_factor / STRIDE);
+                    let size = (tw / STRIDE, th / STRIDE);
                     if score >= p.rotation.min_score {
-                        let r = &p.rotation;
-                        let size = (tw / STRIDE, th / STRIDE);
-                        let sim = feature_similarity(&t.bank, x, at, size, r.feature_focus);
-                        let ev = &mut t.angle_evidence;
-                        let (now, a0) = (t.angle, t.initial_angle);
-                        let off = |a: f64| crate::geometry::wrap_angle(a - a0).abs();
-                        let away = |rel: f64| !r.free_return || off(now + rel) > off(now);
-                        evidence_turn(
-                            &sim,
-                            &t.bank_angles,
-                            ev,
-                            r.feature_margin,
-                            r.evidence_decay,
-                            away,
-                        )
+                        feature_turn(t, x, at, size, &p.rotation)
                     } else {
                         0.0
                     }
@@ -1057,38 +1074,40 @@ mod tests {
     #[test]
     fn evidence_turn_needs_a_lead_beyond_the_margin_unless_turning_back() {
         let angles = [-0.2, 0.0, 0.2];
-        let always = |_: f64| true;
-        let mut ev = [0.0; 3];
-        assert_eq!(
-            evidence_turn(&[0.5, 0.5, 0.54], &angles, &mut ev, 0.05, 0.0, always),
-            0.0
-        );
-        assert_eq!(
-            evidence_turn(&[0.5, 0.5, 0.56], &angles, &mut ev, 0.05, 0.0, always),
-            0.2
-        );
-        // With memory 0.5 a lead of 0.08 must last two frames: 0.04, then 0.06.
-        let mut ev = [0.0; 3];
-        assert_eq!(
-            evidence_turn(&[0.58, 0.5, 0.5], &angles, &mut ev, 0.05, 0.5, always),
-            0.0
-        );
-        assert_eq!(
-            evidence_turn(&[0.58, 0.5, 0.5], &angles, &mut ev, 0.05, 0.5, always),
-            -0.2
-        );
-        assert_eq!(ev[1], 0.0);
-        // A turn that is not "away" needs no margin.
-        let mut ev = [0.0; 3];
+        let away = |_: f64| true;
         let back = |rel: f64| rel > 0.0;
-        assert_eq!(
-            evidence_turn(&[0.51, 0.5, 0.5], &angles, &mut ev, 0.05, 0.0, back),
-            -0.2
-        );
-        assert_eq!(
-            evidence_turn(&[0.5, 0.5, 0.5], &angles, &mut ev, 0.05, 0.0, back),
-            0.0
-        );
+        // (similarities per frame, memory, turns count as away unless `back`, expected turns).
+        type Case<'a> = (&'a [[f64; 3]], f64, bool, &'a [f64]);
+        let cases: [Case; 4] = [
+            (&[[0.5, 0.5, 0.54]], 0.0, false, &[0.0]),
+            (&[[0.5, 0.5, 0.56]], 0.0, false, &[0.2]),
+            // With memory 0.5 a lead of 0.08 must last two frames: 0.04, then 0.06.
+            (
+                &[[0.58, 0.5, 0.5], [0.58, 0.5, 0.5]],
+                0.5,
+                false,
+                &[0.0, -0.2],
+            ),
+            // A turn that is not "away" needs no margin.
+            (
+                &[[0.51, 0.5, 0.5], [0.5, 0.5, 0.5]],
+                0.0,
+                true,
+                &[-0.2, 0.0],
+            ),
+        ];
+        for (frames, decay, free, expected) in cases {
+            let mut ev = [0.0; 3];
+            for (sim, &want) in frames.iter().zip(expected) {
+                let turn = if free {
+                    evidence_turn(sim, &angles, &mut ev, 0.05, decay, back)
+                } else {
+                    evidence_turn(sim, &angles, &mut ev, 0.05, decay, away)
+                };
+                assert_eq!(turn, want, "{frames:?}, memory {decay}");
+                assert_eq!(ev[1], 0.0);
+            }
+        }
     }
 
     #[test]
