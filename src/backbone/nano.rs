@@ -13,6 +13,7 @@ use super::network::{
 };
 use crate::geometry::{Point, RotatedRect};
 use crate::imaging::Planar;
+use crate::imaging::warp::{self, Border, Warp};
 use crate::tracking::consistency::{
     Displacement, fuse_maps, gaussian_weights, nearest_angles, pick_candidate,
 };
@@ -411,36 +412,23 @@ fn feature_similarity(
     size: (f64, f64),
     focus: f64,
 ) -> Vec<f64> {
-    let (ch, rows, cols) = x.dim();
     let n = TEMPLATE_CELLS;
-    let half = (SCORE_CELLS / 2) as f64;
     let tmpl_half = (n / 2) as f64;
-    let sample = |c: usize, r: f64, q: f64| -> f32 {
-        let (r0, q0) = (r.floor(), q.floor());
-        let (fr, fq) = ((r - r0) as f32, (q - q0) as f32);
-        let tap = |rr: f64, qq: f64| -> f32 {
-            if rr < 0.0 || qq < 0.0 || rr >= rows as f64 || qq >= cols as f64 {
-                0.0
-            } else {
-                x[[c, rr as usize, qq as usize]]
-            }
-        };
-        (1.0 - fr) * ((1.0 - fq) * tap(r0, q0) + fq * tap(r0, q0 + 1.0))
-            + fr * ((1.0 - fq) * tap(r0 + 1.0, q0) + fq * tap(r0 + 1.0, q0 + 1.0))
-    };
     if !(at.0.is_finite() && at.1.is_finite()) {
         return vec![0.0; bank.len()];
     }
+    // Template cell (i, j) sits (j − n/2, i − n/2) cells from the target, which sits `at` from
+    // search cell (SCORE_CELLS/2, SCORE_CELLS/2); taps outside the map read 0.
+    let centre = (SCORE_CELLS / 2) as f64 - tmpl_half + (n as f64 - 1.0) / 2.0;
+    let grid = Warp {
+        cx: centre + at.0,
+        cy: centre + at.1,
+        angle: 0.0,
+        scale: 1.0,
+    };
+    let ch = x.dim().0;
     let mut window = Array3::<f32>::zeros((ch, n, n));
-    for c in 0..ch {
-        for i in 0..n {
-            for j in 0..n {
-                let r = half + at.1 + i as f64 - tmpl_half;
-                let q = half + at.0 + j as f64 - tmpl_half;
-                window[[c, i, j]] = sample(c, r, q);
-            }
-        }
-    }
+    warp::sample_into(x.view(), &grid, Border::Constant([0.0; 3]), &mut window);
     let weight = Array2::from_shape_fn((n, n), |(i, j)| {
         if focus <= 0.0 {
             return 1.0f64;
