@@ -31,6 +31,11 @@ fn backbone(c: &mut Criterion) {
         eprintln!("SKIPPED: NanoTrack v2 models not found (set ROTRACK_MODELS)");
         return;
     };
+    // As `rotrack serve` does: this thread is rayon's worker 0, so the splits' joins are hot.
+    rayon::ThreadPoolBuilder::new()
+        .use_current_thread()
+        .build_global()
+        .unwrap();
     let mut nets = Networks::load(&dir).unwrap();
     nets.set_lanes(2);
     let frame = pattern(480);
@@ -67,6 +72,14 @@ fn backbone(c: &mut Criterion) {
             )
         })
     });
+    nets.set_split(true);
+    c.bench_function("backbone 255 split over 2 threads", |b| {
+        b.iter(|| nets.search_features(black_box(xs.view())).unwrap())
+    });
+    c.bench_function("head split over 2 threads", |b| {
+        b.iter(|| nets.head(black_box(z.view()), x.view()).unwrap())
+    });
+    nets.set_split(false);
     c.bench_function("head", |b| {
         b.iter(|| nets.head(black_box(z.view()), x.view()).unwrap())
     });

@@ -23,20 +23,50 @@ pub enum Act {
 }
 
 impl Act {
+    /// The function at one value; [`Act::apply`] and [`Act::apply_into`] call it with a constant
+    /// variant per loop, so the match folds away and the loops vectorise.
+    #[inline(always)]
+    fn eval(self, v: f32) -> f32 {
+        match self {
+            Act::Identity => v,
+            Act::Relu => v.max(0.0),
+            Act::Clip(lo, hi) => v.max(lo).min(hi),
+            Act::HardSigmoid(a, b) => v.mul_add(a, b).clamp(0.0, 1.0),
+            Act::HardSwish => v * v.mul_add(1.0 / 6.0, 0.5).clamp(0.0, 1.0),
+            Act::Sigmoid => 1.0 / (1.0 + (-v).exp()),
+            Act::Exp => v.exp(),
+        }
+    }
+
     /// Applies the function to every value of `xs` in place.
     pub fn apply(self, xs: &mut [f32]) {
+        fn each(xs: &mut [f32], f: impl Fn(f32) -> f32) {
+            xs.iter_mut().for_each(|v| *v = f(*v));
+        }
         match self {
             Act::Identity => {}
-            Act::Relu => xs.iter_mut().for_each(|v| *v = v.max(0.0)),
-            Act::Clip(lo, hi) => xs.iter_mut().for_each(|v| *v = v.max(lo).min(hi)),
-            Act::HardSigmoid(a, b) => xs
-                .iter_mut()
-                .for_each(|v| *v = v.mul_add(a, b).clamp(0.0, 1.0)),
-            Act::HardSwish => xs
-                .iter_mut()
-                .for_each(|v| *v *= v.mul_add(1.0 / 6.0, 0.5).clamp(0.0, 1.0)),
-            Act::Sigmoid => xs.iter_mut().for_each(|v| *v = 1.0 / (1.0 + (-*v).exp())),
-            Act::Exp => xs.iter_mut().for_each(|v| *v = v.exp()),
+            Act::Relu => each(xs, |v| Act::Relu.eval(v)),
+            Act::Clip(lo, hi) => each(xs, |v| Act::Clip(lo, hi).eval(v)),
+            Act::HardSigmoid(a, b) => each(xs, |v| Act::HardSigmoid(a, b).eval(v)),
+            Act::HardSwish => each(xs, |v| Act::HardSwish.eval(v)),
+            Act::Sigmoid => each(xs, |v| Act::Sigmoid.eval(v)),
+            Act::Exp => each(xs, |v| Act::Exp.eval(v)),
+        }
+    }
+
+    /// `dst[i] = f(src[i])` over the shorter of the two.
+    pub fn apply_into(self, src: &[f32], dst: &mut [f32]) {
+        fn each(src: &[f32], dst: &mut [f32], f: impl Fn(f32) -> f32) {
+            dst.iter_mut().zip(src).for_each(|(d, &v)| *d = f(v));
+        }
+        match self {
+            Act::Identity => each(src, dst, |v| v),
+            Act::Relu => each(src, dst, |v| Act::Relu.eval(v)),
+            Act::Clip(lo, hi) => each(src, dst, |v| Act::Clip(lo, hi).eval(v)),
+            Act::HardSigmoid(a, b) => each(src, dst, |v| Act::HardSigmoid(a, b).eval(v)),
+            Act::HardSwish => each(src, dst, |v| Act::HardSwish.eval(v)),
+            Act::Sigmoid => each(src, dst, |v| Act::Sigmoid.eval(v)),
+            Act::Exp => each(src, dst, |v| Act::Exp.eval(v)),
         }
     }
 }
@@ -93,6 +123,9 @@ impl ConvShape {
 /// `qy, qy + s, ...` and columns `qx, qx + s, ...`. Output (`oy`, `ox`) of kernel tap (`ky`,
 /// `kx`) then reads phase (`ky mod s`, `kx mod s`) at (`oy + ky div s`, `ox + kx div s`): for a
 /// fixed tap, the whole output plane reads one contiguous run of a phase plane.
+///
+/// Only the values that come from the plane are written: the padding is the same for every
+/// channel of a convolution, so the caller zeroes the buffer once per convolution.
 fn fill_phases(plane: &[f32], g: &ConvShape, phases: &mut [f32]) {
     let (s, rows, pw) = (g.stride, g.phase_rows(), g.phase_width());
     let (pt, pl) = (g.pad_top as isize, g.pad_left as isize);
@@ -108,17 +141,17 @@ fn fill_phases(plane: &[f32], g: &ConvShape, phases: &mut [f32]) {
             } else {
                 (end as usize).div_ceil(s).clamp(j0, pw)
             };
+            if j0 >= j1 {
+                continue;
+            }
+            let from = ((s * j0 + qx) as isize - pl) as usize;
             for (i, dst) in phase.chunks_exact_mut(pw).enumerate() {
                 let y = (s * i + qy) as isize - pt;
-                if y < 0 || y as usize >= g.h || j0 >= j1 {
-                    dst.fill(0.0);
+                if y < 0 || y as usize >= g.h {
                     continue;
                 }
-                let src = &plane[y as usize * g.w..][..g.w];
-                dst[..j0].fill(0.0);
-                dst[j1..].fill(0.0);
-                let from = &src[((s * j0 + qx) as isize - pl) as usize..];
-                gather(from, s, &mut dst[j0..j1]);
+                let src = &plane[y as usize * g.w + from..(y as usize + 1) * g.w];
+                gather(src, s, &mut dst[j0..j1]);
             }
         }
     }
@@ -217,6 +250,7 @@ pub fn depthwise(
     let (plane_in, plane_out, taps) = (g.h * g.w, g.oh * g.ow, g.kh * g.kw);
     let (pw, wide_len) = (g.phase_width(), g.wide_len());
     let (phases, wide) = scratch.buffers(g);
+    phases.fill(0.0);
     let offsets: Vec<usize> = (0..taps)
         .map(|t| tap_offset(g, t / g.kw, t % g.kw))
         .collect();
@@ -231,12 +265,13 @@ pub fn depthwise(
 
 /// Outputs computed together by [`taps_into`]; wide planes are rounded up to a multiple of it
 /// (see [`ConvShape::slack`]).
-const BLOCK: usize = 32;
+const BLOCK: usize = 64;
 
 /// `acc[i] = bias + Σ_t weights[t] · src[offsets[t] + i]` for every `i` of `acc` (a multiple
 /// of [`BLOCK`] long): blocks of
 /// output values held in registers across all taps (one store per value instead of one per tap;
-/// four independent vector chains hide the multiply-add latency).
+/// the block's independent vector chains, four of 16 lanes with AVX-512 or eight of 8 with AVX2,
+/// hide the multiply-add latency).
 fn taps_into(src: &[f32], offsets: &[usize], weights: &[f32], bias: f32, acc: &mut [f32]) {
     for (k, out) in acc.chunks_exact_mut(BLOCK).enumerate() {
         out.copy_from_slice(&taps_block::<BLOCK>(src, offsets, weights, bias, k * BLOCK));
@@ -267,8 +302,7 @@ fn taps_block<const N: usize>(
 /// `out` (rows of `ow`) = `act` of the first `ow` values of each `pw`-wide row of `wide`.
 fn narrow(wide: &[f32], pw: usize, ow: usize, act: Act, out: &mut [f32]) {
     for (oy, row) in out.chunks_exact_mut(ow).enumerate() {
-        copy(&wide[oy * pw..][..ow], row);
-        act.apply(row);
+        act.apply_into(&wide[oy * pw..][..ow], row);
     }
 }
 
@@ -306,8 +340,9 @@ fn bias_act(y: &mut [f32], plane: usize, bias: &[f32], act: Act) {
 /// Pointwise (1×1, stride 1, no padding) convolution of the output channels in `channels`, into
 /// `y` (their planes): `weights (cout × cin) · x (cin × hw)` for those rows, plus bias, then the
 /// activation. The product runs in the AVX2 panel kernel when the CPU has it and `hw` is a
-/// multiple of 16 (every map of the networks but the 1×1 channel attention), else through
-/// `matrixmultiply`; the two round differently, so results depend on the CPU.
+/// multiple of 16 (every map of the networks but the 1×1 channel attention), with the bias and
+/// (all but sigmoid and exp) the activation applied in registers before the one store; else
+/// through `matrixmultiply`. The two sum in different orders, so results depend on the CPU.
 pub fn pointwise(x: &[f32], g: &ConvShape, f: &Filter, channels: Range<usize>, y: &mut [f32]) {
     let hw = g.h * g.w;
     #[cfg(target_arch = "x86_64")]
@@ -322,8 +357,10 @@ pub fn pointwise(x: &[f32], g: &ConvShape, f: &Filter, channels: Range<usize>, y
     {
         // SAFETY: the CPU has AVX2 and FMA (checked above), and the lengths checked above are
         // the ones `panel::pointwise` reads and writes.
-        unsafe { panel::pointwise(x, g.cin, hw, &f.packed, channels.clone(), y) };
-        bias_act(y, hw, &f.bias[channels], f.act);
+        let fused = unsafe { panel::pointwise(x, g.cin, hw, f, channels.clone(), y) };
+        if !fused {
+            f.act.apply(&mut y[..channels.len() * hw]);
+        }
         return;
     }
     let rows = &f.weights[channels.start * g.cin..channels.end * g.cin];
@@ -352,36 +389,55 @@ pub fn pack_rows(weights: &[f32], cout: usize, cin: usize) -> Vec<f32> {
 /// bias and activation. `matrixmultiply` packs both operands on every call instead.
 mod panel {
     #[cfg(target_arch = "x86_64")]
-    use super::Range;
+    use super::{Act, Filter, Range};
 
     /// Output rows of one panel.
     pub const ROWS: usize = 6;
     /// Output columns of one block.
     pub const COLS: usize = 16;
 
-    /// The product part of [`super::pointwise`] (no bias, no activation) with weights packed
-    /// by [`super::pack_rows`].
+    /// [`super::pointwise`] with weights packed by [`super::pack_rows`]: the product, the bias,
+    /// and the activation when it has a vector form here (returns whether it did; else the caller
+    /// applies it). Each value is rounded as the scalar [`Act::apply`] rounds it.
     ///
     /// # Safety
     /// The CPU must have AVX2 and FMA; `hw` a multiple of [`COLS`]; `x` at least `cin · hw`
-    /// long; `packed` holding the panels of every row up to `channels.end`; `y` at least
-    /// `channels.len() · hw` long.
+    /// long; `f.packed` holding the panels of every row up to `channels.end`, `f.bias` a value
+    /// per row; `y` at least `channels.len() · hw` long.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     pub unsafe fn pointwise(
         x: &[f32],
         cin: usize,
         hw: usize,
-        packed: &[f32],
+        f: &Filter,
         channels: Range<usize>,
         y: &mut [f32],
-    ) {
+    ) -> bool {
         use std::arch::x86_64::*;
+        let (zero, one) = (_mm256_setzero_ps(), _mm256_set1_ps(1.0));
+        let clamp01 = |v: __m256| _mm256_min_ps(_mm256_max_ps(v, zero), one);
+        // Sigmoid and exp have no vector form here.
+        let fused = !matches!(f.act, Act::Sigmoid | Act::Exp);
+        let activate = |v: __m256| match f.act {
+            Act::Relu => _mm256_max_ps(v, zero),
+            Act::Clip(lo, hi) => {
+                _mm256_min_ps(_mm256_max_ps(v, _mm256_set1_ps(lo)), _mm256_set1_ps(hi))
+            }
+            Act::HardSigmoid(a, b) => {
+                clamp01(_mm256_fmadd_ps(v, _mm256_set1_ps(a), _mm256_set1_ps(b)))
+            }
+            Act::HardSwish => {
+                let gate = _mm256_fmadd_ps(v, _mm256_set1_ps(1.0 / 6.0), _mm256_set1_ps(0.5));
+                _mm256_mul_ps(v, clamp01(gate))
+            }
+            Act::Identity | Act::Sigmoid | Act::Exp => v,
+        };
         let first = channels.start / ROWS;
         let last = channels.end.div_ceil(ROWS);
         for col in (0..hw).step_by(COLS) {
             for p in first..last {
-                let panel = packed[p * cin * ROWS..][..cin * ROWS].as_ptr();
+                let panel = f.packed[p * cin * ROWS..][..cin * ROWS].as_ptr();
                 let mut acc = [[_mm256_setzero_ps(); 2]; ROWS];
                 for k in 0..cin {
                     // SAFETY (caller): row k of x has hw ≥ col + COLS values; the panel has
@@ -406,15 +462,19 @@ mod panel {
                     if !channels.contains(&row) {
                         continue;
                     }
+                    let bias = _mm256_set1_ps(f.bias[row]);
                     let out = &mut y[(row - channels.start) * hw + col..][..COLS];
                     // SAFETY: `out` holds COLS = 2 × 8 values.
                     unsafe {
-                        _mm256_storeu_ps(out.as_mut_ptr(), a[0]);
-                        _mm256_storeu_ps(out.as_mut_ptr().add(8), a[1]);
+                        let v0 = activate(_mm256_add_ps(a[0], bias));
+                        let v1 = activate(_mm256_add_ps(a[1], bias));
+                        _mm256_storeu_ps(out.as_mut_ptr(), v0);
+                        _mm256_storeu_ps(out.as_mut_ptr().add(8), v1);
                     }
                 }
             }
         }
+        fused
     }
 }
 
@@ -422,7 +482,8 @@ mod panel {
 pub fn input_phases(x: &[f32], g: &ConvShape, phases: &mut Vec<f32>) {
     let (plane_in, per_channel) = (g.h * g.w, g.stride * g.stride * g.phase_len());
     let phases = grown(phases, g.cin * per_channel + g.slack());
-    for (ci, ph) in phases.chunks_exact_mut(per_channel).enumerate() {
+    phases.fill(0.0);
+    for (ci, ph) in phases.chunks_exact_mut(per_channel).take(g.cin).enumerate() {
         fill_phases(&x[ci * plane_in..][..plane_in], g, ph);
     }
 }

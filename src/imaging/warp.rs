@@ -41,8 +41,9 @@ type Taps<'a> = (&'a [usize], &'a [(usize, usize)], &'a [(f32, f32)]);
 ///
 /// Every sample is computed with replicated borders first; with [`Border::Constant`] the columns
 /// of a row whose taps may leave the frame (an interval found per row, widened by a column on
-/// each side against rounding) are then recomputed with the constant. Inside the frame both give
-/// the same bits.
+/// each side against rounding) are then recomputed with the constant, and those whose point lies
+/// more than a pixel outside the frame (all four taps out) are set to it without sampling. Inside
+/// the frame both give the same bits.
 pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, border: Border, out: &mut Planar) {
     let (ch, fh, fw) = frame.dim();
     let (oc, oh, ow) = out.dim();
@@ -89,8 +90,22 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, border: Border, out: &mu
         let u0 = -ox * warp.scale;
         // Frame coordinates of column 0 of this row; column j adds j·(dxj, dyj).
         let (x_row, y_row) = (warp.cx + c * u0 - s * v, warp.cy + s * u0 + c * v);
-        for j0 in (0..ow).step_by(BLOCK) {
-            let n = BLOCK.min(ow - j0);
+        let (row, step_j) = ((x_row, y_row), (dxj, dyj));
+        // With a constant border, columns whose point lies beyond a pixel outside the frame are
+        // the constant alone: only `near` columns are sampled.
+        let near = match border {
+            Border::Replicate => (0, ow),
+            Border::Constant(_) => columns_within(
+                row,
+                step_j,
+                (-1.0, maxx + 1.0),
+                (-1.0, maxy + 1.0),
+                ow,
+                Fit::Cover,
+            ),
+        };
+        for j0 in (near.0..near.1).step_by(BLOCK) {
+            let n = BLOCK.min(near.1 - j0);
             for t in 0..n {
                 let j = (j0 + t) as f64;
                 let x = (x_row + j * dxj).clamp(0.0, maxx);
@@ -126,16 +141,20 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, border: Border, out: &mu
             }
         }
         if let Border::Constant(fill) = border {
-            let (lo, hi) = inside_columns((x_row, y_row), (dxj, dyj), (maxx, maxy), ow);
-            for j in (0..lo).chain(hi..ow) {
-                let (x, y) = (x_row + j as f64 * dxj, y_row + j as f64 * dyj);
-                for (k, (p, d)) in src
-                    .chunks_exact(fplane)
-                    .zip(dst.chunks_exact_mut(oplane))
-                    .take(used)
-                    .enumerate()
-                {
-                    d[i * ow + j] = constant_sample(p, fw, (x, y), (maxx, maxy), fill[k.min(2)]);
+            let (lo, hi) = columns_within(row, step_j, (0.0, maxx), (0.0, maxy), ow, Fit::Inside);
+            let (lo, hi) = if lo < hi { (lo, hi) } else { (near.1, near.1) };
+            for (k, (p, d)) in src
+                .chunks_exact(fplane)
+                .zip(dst.chunks_exact_mut(oplane))
+                .take(used)
+                .enumerate()
+            {
+                let (fill, d) = (fill[k.min(2)], &mut d[i * ow..][..ow]);
+                d[..near.0].fill(fill);
+                d[near.1.max(near.0)..].fill(fill);
+                for j in (near.0..lo.max(near.0)).chain(hi..near.1) {
+                    let (x, y) = (x_row + j as f64 * dxj, y_row + j as f64 * dyj);
+                    d[j] = constant_sample(p, fw, (x, y), (maxx, maxy), fill);
                 }
             }
         }
@@ -149,29 +168,45 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, border: Border, out: &mu
     }
 }
 
+/// How [`columns_within`] rounds.
+#[derive(Clone, Copy, PartialEq)]
+enum Fit {
+    /// Only columns certainly inside (the exact interval shrunk by one column on each side).
+    Inside,
+    /// Every column that may be inside (the exact interval grown by one column on each side).
+    Cover,
+}
+
 /// The columns `lo..hi` of a row starting at `(x, y)` and stepping `(dx, dy)` whose sample point
-/// lies in `[0, maxx] × [0, maxy]` for certain: the exact interval shrunk by one column on each
-/// side, so rounding can only send a column to the slower constant-border path, where an inside
-/// sample gets the same value.
-fn inside_columns(
+/// lies in `[x_lo, x_hi] × [y_lo, y_hi]`, rounded as `fit` says so that rounding can only move a
+/// column to the slower, exact path (where it gets the same value). `(0, 0)` when empty.
+fn columns_within(
     (x, y): (f64, f64),
     (dx, dy): (f64, f64),
-    (maxx, maxy): (f64, f64),
+    xs: (f64, f64),
+    ys: (f64, f64),
     ow: usize,
+    fit: Fit,
 ) -> (usize, usize) {
     let mut range = (f64::NEG_INFINITY, f64::INFINITY);
-    for (p, d, max) in [(x, dx, maxx), (y, dy, maxy)] {
+    for (p, d, (lo, hi)) in [(x, dx, xs), (y, dy, ys)] {
         if d == 0.0 {
-            if !(0.0..=max).contains(&p) {
+            if !(lo..=hi).contains(&p) {
                 return (0, 0);
             }
         } else {
-            let (a, b) = ((0.0 - p) / d, (max - p) / d);
+            let (a, b) = ((lo - p) / d, (hi - p) / d);
             range = (range.0.max(a.min(b)), range.1.min(a.max(b)));
         }
     }
-    let lo = (range.0.ceil() + 1.0).clamp(0.0, ow as f64) as usize;
-    let hi = (range.1.floor()).clamp(0.0, ow as f64) as usize;
+    let (lo, hi) = match fit {
+        Fit::Inside => (range.0.ceil() + 1.0, range.1.floor()),
+        Fit::Cover => (range.0.floor() - 1.0, range.1.ceil() + 2.0),
+    };
+    let (lo, hi) = (
+        lo.clamp(0.0, ow as f64) as usize,
+        hi.clamp(0.0, ow as f64) as usize,
+    );
     if lo < hi { (lo, hi) } else { (0, 0) }
 }
 

@@ -6,10 +6,11 @@
 //! updating them — runs on the loop's own thread between two messages (a panic in it ends the
 //! session with a reason), and the objects of a multi-object session are updated in parallel with
 //! rayon. `rotrack serve` makes that thread rayon's worker 0, so a frame is read, tracked and
-//! answered without waking another thread ([`crate::trax::transport::stdio`]). A reply in
-//! progress is always finished before a shutdown is honoured. With [`Config::prefetch`], as soon
-//! as a frame is in hand the predicted next frame decodes as a job on the same rayon pool, beside
-//! this frame's trackers and on through the client's turn (see [`prefetch`]).
+//! answered without waking another thread ([`crate::trax::transport::stdio`]); while the trackers
+//! run, a second worker polls for their parallel sections ([`crate::pool::with_partner`]). A
+//! reply in progress is always finished before a shutdown is honoured. With [`Config::prefetch`],
+//! once this frame's trackers are done the predicted next frame decodes as a job on the same
+//! rayon pool, through the reply and the client's turn (see [`prefetch`]).
 
 use crate::geometry::RotatedRect;
 use crate::imaging::Planar;
@@ -561,8 +562,9 @@ impl<F: TrackerFactory> Session<F> {
 
 type StepResult = Result<(Vec<Object>, Vec<Estimate>), Fail>;
 
-/// The blocking part of a frame: decode (or take the verified guess), start the guess of the next
-/// frame, create, initialise/update.
+/// The blocking part of a frame: decode (or take the verified guess), create, initialise/update
+/// (with a partner worker polling for the trackers' parallel sections), then start the guess of
+/// the next frame.
 fn step<F: TrackerFactory>(
     mut objects: Vec<Object>,
     new: Vec<Pending>,
@@ -576,11 +578,6 @@ fn step<F: TrackerFactory>(
         None => image::load(img).map_err(|e| input(format!("bad frame: {e}")))?,
     };
     let (_, h, w) = frame.dim();
-    if let Some(p) = prefetch.filter(|_| h * w >= min_pixels)
-        && let Some(next) = prefetch::predict_next(img)
-    {
-        p.start(next);
-    }
     let old = objects.len();
     let mut targets = Vec::with_capacity(new.len());
     for p in new {
@@ -590,14 +587,23 @@ fn step<F: TrackerFactory>(
         });
         targets.push(p.target);
     }
-    let results: Vec<Result<Estimate, TrackError>> = objects
-        .par_iter_mut()
-        .enumerate()
-        .map(|(i, o)| match i.checked_sub(old) {
-            Some(k) => o.tracker.initialize(&frame, targets[k]),
-            None => o.tracker.update(&frame),
-        })
-        .collect();
+    let results: Vec<Result<Estimate, TrackError>> = crate::pool::with_partner(|| {
+        objects
+            .par_iter_mut()
+            .enumerate()
+            .map(|(i, o)| match i.checked_sub(old) {
+                Some(k) => o.tracker.initialize(&frame, targets[k]),
+                None => o.tracker.update(&frame),
+            })
+            .collect()
+    });
+    // The guess of the next frame decodes while the reply travels and the client takes its turn,
+    // leaving both cores to this frame's trackers.
+    if let Some(p) = prefetch.filter(|_| h * w >= min_pixels)
+        && let Some(next) = prefetch::predict_next(img)
+    {
+        p.start(next);
+    }
     let estimates = results.into_iter().collect::<Result<Vec<_>, _>>()?;
     Ok((objects, estimates))
 }

@@ -1,0 +1,52 @@
+//! Rayon pool helpers: a partner worker that polls for jobs while a frame's work runs, so its
+//! parallel sections start at once instead of waking a sleeping thread each time.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Runs `f` on this thread while one other worker of the current rayon pool polls for jobs,
+/// spinning between them, until `f` returns. A `rayon::join` inside `f` (a split convolution,
+/// passes on two lanes) then has its second half stolen within microseconds; with the partner
+/// asleep, this thread usually finishes both halves itself before the wake-up lands. The partner
+/// runs any job of the pool, so use it where a frame is the only work (the TraX server) rather
+/// than around jobs that are themselves long (a whole sequence). With fewer than two workers it
+/// just runs `f`.
+pub fn with_partner<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    if rayon::current_num_threads() < 2 {
+        return f();
+    }
+    let done = AtomicBool::new(false);
+    rayon::in_place_scope(|s| {
+        s.spawn(|_| {
+            while !done.load(Ordering::Acquire) {
+                if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                    std::hint::spin_loop();
+                }
+            }
+        });
+        let r = f();
+        done.store(true, Ordering::Release);
+        r
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn returns_the_result_with_one_thread_or_several() {
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let sum = pool.install(|| {
+                with_partner(|| {
+                    let (a, b) = rayon::join(|| (0..1000u64).sum::<u64>(), || 7u64);
+                    a + b
+                })
+            });
+            assert_eq!(sum, 499_507);
+        }
+    }
+}
