@@ -118,8 +118,10 @@ struct Work {
 }
 
 /// Multiply-adds from which a convolution is split over two threads (a split costs a few
-/// microseconds; the smallest split layer of the backbone takes about 40).
-const SPLIT_MACS: usize = 1 << 20;
+/// microseconds with a polling partner, [`crate::pool::with_partner`]). Harness, three sequences,
+/// three interleaved rounds on a 2-core Zen 4, `nano-dsr` FPS: 2^20 199 / 189 / 197, 2^18
+/// 227 / 219 / 238.
+const SPLIT_MACS: usize = 1 << 18;
 
 impl State {
     /// Makes every large convolution of later runs split its output channels in two halves
