@@ -876,14 +876,19 @@ impl Plan {
     }
 }
 
-/// Runs one convolution, its output channels in two halves on two threads when `work.split`
-/// and the layer is large enough.
+/// Runs one convolution, its output channels in two halves on two threads when `work.split`,
+/// the layer is large enough and this thread is a rayon worker (from any other thread a join
+/// hands both halves to the pool and sleeps until they are done).
 fn conv(x: &[f32], g: &ConvShape, f: &Filter, kind: ConvKind, work: &mut Work, y: &mut [f32]) {
     let taps = match kind {
         ConvKind::Depthwise => g.kh * g.kw,
         _ => g.cin * g.kh * g.kw,
     };
-    let halves = if work.split && g.cout >= 2 && g.cout * g.oh * g.ow * taps >= SPLIT_MACS {
+    let halves = if work.split
+        && g.cout >= 2
+        && g.cout * g.oh * g.ow * taps >= SPLIT_MACS
+        && rayon::current_thread_index().is_some()
+    {
         2
     } else {
         1
@@ -1018,7 +1023,8 @@ mod tests {
 
     #[test]
     fn split_convolutions_give_the_same_values() {
-        // 64 output channels of 32×32 from 16: 2^20 multiply-adds, so the split applies.
+        // 64 output channels of 32×32 from 16: 2^20 multiply-adds, so the split applies (on a
+        // rayon worker).
         let (cin, cout, hw) = (16, 64, 32 * 32);
         let w: Vec<f32> = (0..cout * cin)
             .map(|i| ((i * 7) % 13) as f32 - 6.0)
@@ -1036,7 +1042,11 @@ mod tests {
         let (mut one, mut two) = (plan.state(), plan.state());
         two.set_split(true);
         plan.run(&mut one, &[&x]).unwrap();
-        plan.run(&mut two, &[&x]).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| plan.run(&mut two, &[&x])).unwrap();
         assert_eq!(plan.output(&one, 0), plan.output(&two, 0));
     }
 
