@@ -14,6 +14,14 @@ pub fn with_partner<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     if rayon::current_num_threads() < 2 {
         return f();
     }
+    /// Stops the partner when `f` returns or unwinds (the scope waits for the partner before it
+    /// passes a panic on).
+    struct Stop<'a>(&'a AtomicBool);
+    impl Drop for Stop<'_> {
+        fn drop(&mut self) {
+            self.0.store(true, Ordering::Release);
+        }
+    }
     let done = AtomicBool::new(false);
     rayon::in_place_scope(|s| {
         s.spawn(|_| {
@@ -23,9 +31,8 @@ pub fn with_partner<R: Send>(f: impl FnOnce() -> R + Send) -> R {
                 }
             }
         });
-        let r = f();
-        done.store(true, Ordering::Release);
-        r
+        let _stop = Stop(&done);
+        f()
     })
 }
 
@@ -48,5 +55,24 @@ mod tests {
             });
             assert_eq!(sum, 499_507);
         }
+    }
+
+    #[test]
+    fn a_panic_in_the_work_stops_the_partner_and_is_passed_on() {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(2)
+                .build()
+                .unwrap();
+            let caught = pool.install(|| {
+                std::panic::catch_unwind(|| with_partner(|| -> u32 { panic!("tracker bug") }))
+            });
+            let _ = tx.send(caught.is_err());
+        });
+        let passed_on = rx
+            .recv_timeout(std::time::Duration::from_secs(30))
+            .expect("with_partner hung after a panic");
+        assert!(passed_on);
     }
 }
