@@ -76,9 +76,6 @@ fn backbone(c: &mut Criterion) {
     c.bench_function("backbone 255 split over 2 threads", |b| {
         b.iter(|| nets.search_features(black_box(xs.view())).unwrap())
     });
-    c.bench_function("head split over 2 threads", |b| {
-        b.iter(|| nets.head(black_box(z.view()), x.view()).unwrap())
-    });
     nets.set_split(false);
     c.bench_function("head", |b| {
         b.iter(|| nets.head(black_box(z.view()), x.view()).unwrap())

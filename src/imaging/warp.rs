@@ -151,7 +151,7 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, border: Border, out: &mu
             {
                 let (fill, d) = (fill[k.min(2)], &mut d[i * ow..][..ow]);
                 d[..near.0].fill(fill);
-                d[near.1.max(near.0)..].fill(fill);
+                d[near.1..].fill(fill);
                 for j in (near.0..lo.max(near.0)).chain(hi..near.1) {
                     let (x, y) = (x_row + j as f64 * dxj, y_row + j as f64 * dyj);
                     d[j] = constant_sample(p, fw, (x, y), (maxx, maxy), fill);
