@@ -60,6 +60,10 @@ fn backbone(c: &mut Criterion) {
     let z = nets.template_features(pattern(127).view()).unwrap();
     let xs = pattern(255);
     let x = nets.search_features(xs.view()).unwrap();
+    let zs = pattern(127);
+    c.bench_function("backbone 127 (template)", |b| {
+        b.iter(|| nets.template_features(black_box(zs.view())).unwrap())
+    });
     c.bench_function("backbone 255", |b| {
         b.iter(|| nets.search_features(black_box(xs.view())).unwrap())
     });

@@ -312,6 +312,11 @@ struct Target {
     initial_angle: f64,
     /// Template features per bank angle (one entry without R).
     bank: Vec<Array3<f32>>,
+    /// The upright template the head runs with: the bank's upright entry, or with
+    /// [`NanoParams::template_lr`] its blend with `z_average`.
+    z: Array3<f32>,
+    /// Moving average of the search features at the estimates, on the template's grid.
+    z_average: Array3<f32>,
     /// Relative angle of each bank entry (radians).
     bank_angles: Vec<f64>,
     /// R's accumulated margin of each bank entry over the upright one (see
@@ -320,6 +325,35 @@ struct Target {
     /// Per-channel mean of the first frame (crop padding).
     fill: [f32; 3],
     displacement: Option<Displacement>,
+}
+
+impl Target {
+    /// The template the head runs with for bank entry `a` (the upright one is [`Target::z`]).
+    fn template(&self, a: usize) -> &Array3<f32> {
+        if self.bank_angles[a].abs() < 1e-9 {
+            &self.z
+        } else {
+            &self.bank[a]
+        }
+    }
+
+    /// Moves `z_average` towards this frame's features at the target, `window` (rate `lr`), and
+    /// makes the head's template `anchor·z_0 + (1 − anchor)·z_average` (see
+    /// [`NanoParams::template_lr`]).
+    fn learn_template(&mut self, window: &Array3<f32>, lr: f64, anchor: f64) {
+        if window.dim() != self.z.dim() || window.iter().any(|v| !v.is_finite()) {
+            return;
+        }
+        let (lr, anchor) = (lr.clamp(0.0, 1.0) as f32, anchor.clamp(0.0, 1.0) as f32);
+        self.z_average
+            .zip_mut_with(window, |m, &w| *m = (1.0 - lr) * *m + lr * w);
+        let up = self.bank_angles.iter().position(|a| a.abs() < 1e-9);
+        let z0 = &self.bank[up.unwrap_or(0)];
+        ndarray::Zip::from(&mut self.z)
+            .and(z0)
+            .and(&self.z_average)
+            .for_each(|z, &z0, &m| *z = anchor * z0 + (1.0 - anchor) * m);
+    }
 }
 
 /// NanoTrack v2 with optional D, S, R. See [`NanoParams`].
@@ -402,6 +436,24 @@ fn upright(r: RotatedRect) -> RotatedRect {
     RotatedRect::new(r.cx, r.cy, w, h, r.angle - k * quarter)
 }
 
+/// The search features `x` sampled on the template's grid around `at` (the target's offset from
+/// the crop centre, in cells); taps outside the map read 0.
+fn search_window(x: &Array3<f32>, at: (f64, f64)) -> Array3<f32> {
+    let n = TEMPLATE_CELLS;
+    // Template cell (i, j) sits (j − n/2, i − n/2) cells from the target, which sits `at` from
+    // search cell (SCORE_CELLS/2, SCORE_CELLS/2).
+    let centre = (SCORE_CELLS / 2) as f64 - (n / 2) as f64 + (n as f64 - 1.0) / 2.0;
+    let grid = Warp {
+        cx: centre + at.0,
+        cy: centre + at.1,
+        angle: 0.0,
+        scale: 1.0,
+    };
+    let mut window = Array3::<f32>::zeros((x.dim().0, n, n));
+    warp::sample_into(x.view(), &grid, Border::Constant([0.0; 3]), &mut window);
+    window
+}
+
 /// Cosine similarity of each bank template's features with the search features `x` sampled on the
 /// template's grid around `at` (the target's offset from the crop centre, in cells), cells
 /// weighted by a Gaussian of σ `focus` times the target's half sides `size` (cells; 0: uniform).
@@ -417,18 +469,8 @@ fn feature_similarity(
     if !(at.0.is_finite() && at.1.is_finite()) {
         return vec![0.0; bank.len()];
     }
-    // Template cell (i, j) sits (j − n/2, i − n/2) cells from the target, which sits `at` from
-    // search cell (SCORE_CELLS/2, SCORE_CELLS/2); taps outside the map read 0.
-    let centre = (SCORE_CELLS / 2) as f64 - tmpl_half + (n as f64 - 1.0) / 2.0;
-    let grid = Warp {
-        cx: centre + at.0,
-        cy: centre + at.1,
-        angle: 0.0,
-        scale: 1.0,
-    };
+    let window = search_window(x, at);
     let ch = x.dim().0;
-    let mut window = Array3::<f32>::zeros((ch, n, n));
-    warp::sample_into(x.view(), &grid, Border::Constant([0.0; 3]), &mut window);
     let weight = Array2::from_shape_fn((n, n), |(i, j)| {
         if focus <= 0.0 {
             return 1.0f64;
@@ -677,7 +719,7 @@ impl NanoTracker {
             .iter()
             .enumerate()
             .map(|(i, &a)| HeadPass {
-                z: &target.bank[a],
+                z: target.template(a),
                 boxes: !p.rotation.shared_boxes || upright.is_none_or(|u| u == i),
             })
             .collect();
@@ -803,7 +845,7 @@ impl NanoTracker {
         self.times.post += tp.elapsed();
         // A winner scored with borrowed boxes gets its own, and its maps are made again with them.
         if borrowed.get(win_angle) == Some(&true) {
-            let z = &t.bank[angle_idx[win_angle]];
+            let z = t.template(angle_idx[win_angle]);
             let x = features
                 .first()
                 .ok_or_else(|| TrackError::Unavailable("missing search features".into()))?;
@@ -829,7 +871,7 @@ impl NanoTracker {
         let mut scale_scored: Vec<Option<Scored>> = Vec::new();
         if n_scales > 1 {
             let n = n_scales;
-            let z = &t.bank[angle_idx[win_angle]];
+            let z = t.template(angle_idx[win_angle]);
             let mut outs = if p.scales.passes {
                 self.on_lanes(&x_scales, |w, x| head_job(w, z, x))?
             } else {
@@ -904,14 +946,15 @@ impl NanoTracker {
                 centre.y.clamp(0.0, (fh - 1.0).max(0.0)),
             );
         }
+        // The target's offset in the middle search pass's feature map (cells from its centre).
+        let x = features
+            .first()
+            .ok_or_else(|| TrackError::Unavailable("missing search features".into()))?;
+        let at = (dx * scale_factor / STRIDE, dy * scale_factor / STRIDE);
         if turning {
             let rel = match p.rotation.scoring {
                 AngleScoring::Head => t.bank_angles[angle_idx[win_angle]],
                 AngleScoring::Features => {
-                    let x = features
-                        .first()
-                        .ok_or_else(|| TrackError::Unavailable("missing search features".into()))?;
-                    let at = (dx * scale_factor / STRIDE, dy * scale_factor / STRIDE);
                     let size = (tw / STRIDE, th / STRIDE);
                     if score >= p.rotation.min_score {
                         feature_turn(t, x, at, size, &p.rotation)
@@ -924,6 +967,9 @@ impl NanoTracker {
             for (i, &a) in angle_idx.iter().enumerate() {
                 t.angle_evidence[a] = angle_evidence[i];
             }
+        }
+        if p.template_lr > 0.0 && at.0.is_finite() && at.1.is_finite() {
+            t.learn_template(&search_window(x, at), p.template_lr, p.template_anchor);
         }
         self.times.post += tp.elapsed();
         let region = RotatedRect::new(t.centre.x, t.centre.y, t.w, t.h, t.angle);
@@ -993,7 +1039,10 @@ impl Tracker for NanoTracker {
             d.reset(centre);
             d
         });
+        let z = bank[bank_angles.iter().position(|a| a.abs() < 1e-9).unwrap_or(0)].clone();
         self.target = Some(Target {
+            z_average: z.clone(),
+            z,
             centre,
             w: region.w,
             h: region.h,

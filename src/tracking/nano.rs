@@ -217,6 +217,14 @@ pub struct NanoParams {
     /// the first frame's. The presets turn it on: `nano` on the 20 dev sequences mean IoU 0.710 →
     /// 0.710, zero-overlap frames 152 → 150, polygon-annotated 7 0.745 → 0.747.
     pub fill_each_frame: bool,
+    /// Template learning rate (CFNet's online template, §III-B's second base): after each frame
+    /// the moving average `z̄ ← (1 − lr)·z̄ + lr·x_t` takes in `x_t`, the search features sampled
+    /// on the template's grid at the new estimate (no network pass), and the head runs with
+    /// `anchor·z_0 + (1 − anchor)·z̄` (`z_0` the first frame's template). 0: NanoTrack's fixed
+    /// template. Measured in [`preset`].
+    pub template_lr: f64,
+    /// Weight of the first frame's template in the head's template (see `template_lr`).
+    pub template_anchor: f64,
     /// D: displacement consistency weights; `None` disables D.
     pub displacement: Option<DisplacementParams>,
     /// S: multi-scale search with Gaussian map fusion.
@@ -240,6 +248,8 @@ impl Default for NanoParams {
             lr: 0.385,
             channels: ChannelOrder::Bgr,
             fill_each_frame: false,
+            template_lr: 0.0,
+            template_anchor: 0.5,
             displacement: None,
             scales: ScaleParams::default(),
             rotation: RotationParams::default(),
@@ -248,19 +258,24 @@ impl Default for NanoParams {
     }
 }
 
-/// The named parameter sets: `nano` (plain NanoTrack v2) and its D, S, R combinations
-/// (`nano-d`, `nano-ds`, `nano-r`, `nano-dr`, `nano-dsr`). Measured with the side-by-side harness
-/// (`../shared/bench`, OPE success AUC, Dog1, Couple, bicycle, Crossing, car_vot2014, 2133 frames):
-/// `nano` 0.783, `nano-d` 0.776, `nano-ds` 0.777, `nano-r` 0.748, `nano-dsr` 0.741 (OpenCV's
-/// TrackerNano on the same networks: 0.796); the dev-set effect of D, S and R is under
-/// [`RotationParams::penalty`]. R follows rotation (synthetic rotating sequence: angle error
-/// 6.7°) but costs a little on upright OTB-style targets. Those numbers are from `configv2.yaml`'s
-/// constants; with the ones below (harness, 20 dev sequences, `--mode both`, AUC / mean IoU /
-/// failures): `nano` 0.699 / 0.710 / 4 (before 0.688 / 0.699 / 3), `nano-dsr` 0.672 / 0.681 / 2
-/// (before 0.666 / 0.675 / 4), OpenCV NanoTrack 0.702 / 0.713 / 3 (synthetic rotating sequence:
-/// `nano-dsr` mean IoU 0.793, angle error 11.4°). With R scored on the backbone features
-/// ([`AngleScoring::Features`], 2026-12-18, same harness, same run): `nano-dsr` 0.698 / 0.709 / 3,
-/// rotated 7 0.742 (NanoTrack 0.743), synthetic rotating sequence 0.852 / 6.3°.
+/// The named parameter sets: `nano` (plain NanoTrack v2, fixed template), `nano-t` (with the
+/// learned template, [`NanoParams::template_lr`]) and, on `nano-t`, the consistencies: `nano-d`,
+/// `nano-ds`, `nano-r`, `nano-dr`, `nano-dsr`.
+///
+/// Measured with `rotrack bench DATA --mode both` on the 20 dev sequences (AUC / failures; OpenCV
+/// NanoTrack v2 through the side-by-side harness: 0.702 / 3). Fixed template: `nano` 0.699 / 4,
+/// `nano-dsr` 0.698 / 3. Learned template (2026-12-20, rate 0.005, anchor 0.5): `nano-t` 0.711 /
+/// 3, `nano-d` 0.712 / 2, `nano-ds` 0.712 / 2, `nano-r` 0.708 / 5, `nano-dsr` 0.709 / 2. For
+/// `nano-dsr`, rate / anchor 0.003 / 0.5: 0.708 / 2, 0.01 / 0.5: 0.706 / 2, 0.01 / 0.6: 0.708 /
+/// 2, 0.005 / 0.6: 0.707 / 3, 0.01 / 0.3: 0.691 / 3, 0.02 / 0.5: 0.703 / 3, and with no anchor
+/// 0.01: 0.694 / 2 (FaceOcc1's occluder creeps into the template). Templates cropped at the
+/// estimate and run through the backbone instead of sampled from the search features (0.02 / 0.5:
+/// 0.705 / 1; one more backbone pass, 22 % more time a frame on one thread) measured no better in
+/// AUC, so the features are reused.
+///
+/// The earlier history (fixed template): with `configv2.yaml`'s constants `nano` 0.688 / 3 and
+/// `nano-dsr` 0.666 / 4; with the constants below `nano-dsr` 0.672 / 2 when R ranked angles by
+/// head passes and 0.698 / 3 with R scored on the backbone features ([`AngleScoring::Features`]).
 pub fn preset(name: &str) -> Option<NanoParams> {
     // The tracking constants OpenCV's `TrackerNano` uses on the same networks, which measured
     // better than `configv2.yaml`'s (`tests/backbone_devset.rs`, 20 dev sequences, mean IoU /
@@ -301,31 +316,37 @@ pub fn preset(name: &str) -> Option<NanoParams> {
         min_elongation: 1.25,
         ..RotationParams::default()
     };
+    let learned = NanoParams {
+        template_lr: 0.005,
+        template_anchor: 0.5,
+        ..plain.clone()
+    };
     Some(match name {
         "nano" => plain,
+        "nano-t" => learned,
         "nano-d" => NanoParams {
             displacement: d,
-            ..plain
+            ..learned
         },
         "nano-ds" => NanoParams {
             displacement: d,
             scales: s,
-            ..plain
+            ..learned
         },
         "nano-r" => NanoParams {
             rotation: r,
-            ..plain
+            ..learned
         },
         "nano-dr" => NanoParams {
             displacement: d,
             rotation: r,
-            ..plain
+            ..learned
         },
         "nano-dsr" => NanoParams {
             displacement: d,
             scales: s,
             rotation: r,
-            ..plain
+            ..learned
         },
         _ => return None,
     })

@@ -333,8 +333,9 @@ pub const PRESETS: &[&str] = &[
 ];
 
 /// Names of the learned presets (`base = nano`): they need the NanoTrack v2 network files.
-pub const LEARNED_PRESETS: &[&str] =
-    &["nano", "nano-d", "nano-ds", "nano-r", "nano-dr", "nano-dsr"];
+pub const LEARNED_PRESETS: &[&str] = &[
+    "nano", "nano-t", "nano-d", "nano-ds", "nano-r", "nano-dr", "nano-dsr",
+];
 
 /// A paper variant: base plus which of D, S, R are on.
 fn variant(base: Base, d: bool, s: bool, r: bool) -> Params {
