@@ -90,6 +90,14 @@
 //! 0.709 / 148 / 0.745; `nano-r` 0.685 / 199 / 0.709; `nano-dsr` 0.69 / 3.29 / 4.54 (5 class
 //! passes, 1 box pass) / 7.15 ms, 0.682 / 135 / 0.710. Details: `benches/RESULTS.md`, thirteenth
 //! pass.
+//!
+//! # The learned template (2026-12-20)
+//!
+//! The head's template is no longer fixed: a moving average of the search features at each
+//! estimate, sampled on the template grid, is blended with the first frame's
+//! ([`crate::tracking::nano::NanoParams::template_lr`], preset `nano-t`, under every D/S/R preset);
+//! `nano-dsr` through the harness 0.698 / 3 → 0.710 / 2 (AUC / failures; NanoTrack 0.702 / 3).
+//! Measurements: [`crate::tracking::nano::preset`] and `benches/RESULTS.md`, sixteenth pass.
 
 pub mod crop;
 pub mod graph;

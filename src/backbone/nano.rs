@@ -1085,6 +1085,47 @@ impl Tracker for NanoTracker {
 mod tests {
     use super::*;
 
+    /// A target whose bank holds `z0` upright and `rotated` at +10°.
+    fn bank_target(z0: Array3<f32>, rotated: Array3<f32>) -> Target {
+        Target {
+            z: z0.clone(),
+            z_average: z0.clone(),
+            centre: Point::new(0.0, 0.0),
+            w: 10.0,
+            h: 10.0,
+            angle: 0.0,
+            initial_angle: 0.0,
+            bank: vec![z0, rotated],
+            bank_angles: vec![0.0, 10f64.to_radians()],
+            angle_evidence: vec![0.0; 2],
+            fill: [0.0; 3],
+            displacement: None,
+        }
+    }
+
+    #[test]
+    fn learned_template_blends_the_first_template_with_the_moving_average() {
+        let dim = (2, TEMPLATE_CELLS, TEMPLATE_CELLS);
+        let mut t = bank_target(Array3::from_elem(dim, 1.0), Array3::from_elem(dim, 7.0));
+        let seen = Array3::from_elem(dim, 3.0);
+        // Rate 0.5: the average moves 1 -> 2 -> 2.5; anchor 0.25 keeps a quarter of z_0 = 1.
+        t.learn_template(&seen, 0.5, 0.25);
+        assert!(t.z.iter().all(|&v| (v - (0.25 + 0.75 * 2.0)).abs() < 1e-6));
+        t.learn_template(&seen, 0.5, 0.25);
+        assert!(t.z.iter().all(|&v| (v - (0.25 + 0.75 * 2.5)).abs() < 1e-6));
+        // The head runs with the learned template upright, the bank's own entry otherwise.
+        assert_eq!(t.template(0), &t.z);
+        assert!(t.template(1).iter().all(|&v| v == 7.0));
+        assert!(t.bank[0].iter().all(|&v| v == 1.0), "z_0 itself stays");
+        // A window with a non-finite value or of the wrong shape is ignored.
+        let before = t.z.clone();
+        let mut bad = seen.clone();
+        bad[[1, 2, 3]] = f32::NAN;
+        t.learn_template(&bad, 0.5, 0.25);
+        t.learn_template(&Array3::from_elem((2, 3, 3), 3.0), 0.5, 0.25);
+        assert_eq!(t.z, before);
+    }
+
     #[test]
     fn feature_similarity_samples_the_template_grid_at_fractional_offsets() {
         // Search features linear in the column: bilinear sampling is exact, so the template
@@ -1098,6 +1139,13 @@ mod tests {
             ((half + 0.5 + j as f64 - (n / 2) as f64) + 1.0) as f32 * (c + 1) as f32
         });
         let other = Array3::from_shape_fn((2, n, n), |(c, i, _)| (i + 1) as f32 * (2 - c) as f32);
+        let window = search_window(&x, (0.5, 0.0));
+        assert!(
+            window
+                .iter()
+                .zip(&aligned)
+                .all(|(a, b)| (a - b).abs() < 1e-4)
+        );
         let bank = [other, aligned];
         for focus in [0.0, 1.0] {
             let sim = feature_similarity(&bank, &x, (0.5, 0.0), (4.0, 3.0), focus);

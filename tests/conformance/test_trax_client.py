@@ -329,11 +329,18 @@ def test_tracker_ini_command_runs(name, command, box_seq):
     """Every registered preset starts and tracks (rotrack on PATH replaced by the built binary)."""
     argv = shlex.split(command)
     assert os.path.basename(argv[0]) == "rotrack", command
+    env = {}
+    if argv[-1].startswith("nano"):
+        models = os.environ.get("ROTRACK_MODELS") or os.path.join(
+            os.environ.get("ROTRACK_SHARED", os.path.join(REPO, "..", "shared")), "models", "nanotrackv2")
+        if not os.path.isdir(models):
+            pytest.skip("%s: NanoTrack v2 network files not found (set ROTRACK_MODELS)" % name)
+        env["ROTRACK_MODELS"] = models
     if os.environ.get("ROTRACK_SERVER_CMD"):
         cmd = server_cmd(*argv[2:])
     else:
         cmd = [rotrack_bin()] + argv[1:]
-    res = run_session(steps=track_steps(box_seq, rect(box_seq.truth[0]), n=3) + [{"op": "quit"}], cmd=cmd)
+    res = run_session(steps=track_steps(box_seq, rect(box_seq.truth[0]), n=3) + [{"op": "quit"}], cmd=cmd, env=env)
     assert_ok(res)
     for reply in res["replies"]:
         assert_region(single(reply))
