@@ -437,7 +437,7 @@ fn upright(r: RotatedRect) -> RotatedRect {
 }
 
 /// The search features `x` sampled on the template's grid around `at` (the target's offset from
-/// the crop centre, in cells); taps outside the map read 0.
+/// the crop centre, in cells); taps outside the map read 0, and all of it when `at` is not finite.
 fn search_window(x: &Array3<f32>, at: (f64, f64)) -> Array3<f32> {
     let n = TEMPLATE_CELLS;
     // Template cell (i, j) sits (j − n/2, i − n/2) cells from the target, which sits `at` from
@@ -454,23 +454,18 @@ fn search_window(x: &Array3<f32>, at: (f64, f64)) -> Array3<f32> {
     window
 }
 
-/// Cosine similarity of each bank template's features with the search features `x` sampled on the
-/// template's grid around `at` (the target's offset from the crop centre, in cells), cells
-/// weighted by a Gaussian of σ `focus` times the target's half sides `size` (cells; 0: uniform).
+/// Cosine similarity of each bank template's features with `window`, the search features at the
+/// target ([`search_window`]), cells weighted by a Gaussian of σ `focus` times the target's half
+/// sides `size` (cells; 0: uniform).
 fn feature_similarity(
     bank: &[Array3<f32>],
-    x: &Array3<f32>,
-    at: (f64, f64),
+    window: &Array3<f32>,
     size: (f64, f64),
     focus: f64,
 ) -> Vec<f64> {
     let n = TEMPLATE_CELLS;
     let tmpl_half = (n / 2) as f64;
-    if !(at.0.is_finite() && at.1.is_finite()) {
-        return vec![0.0; bank.len()];
-    }
-    let window = search_window(x, at);
-    let ch = x.dim().0;
+    let ch = window.dim().0;
     let weight = Array2::from_shape_fn((n, n), |(i, j)| {
         if focus <= 0.0 {
             return 1.0f64;
@@ -523,14 +518,8 @@ fn updated_evidence(previous: f64, lead: f64, decay: f64) -> f64 {
 /// R's turn scored on the features ([`AngleScoring::Features`]): the bank's similarities at the
 /// target's offset `at` (cells, size `size` in cells) ranked by [`evidence_turn`], the margin held
 /// against turns away from the initial angle when `free_return` is set.
-fn feature_turn(
-    t: &mut Target,
-    x: &Array3<f32>,
-    at: (f64, f64),
-    size: (f64, f64),
-    r: &RotationParams,
-) -> f64 {
-    let sim = feature_similarity(&t.bank, x, at, size, r.feature_focus);
+fn feature_turn(t: &mut Target, window: &Array3<f32>, size: (f64, f64), r: &RotationParams) -> f64 {
+    let sim = feature_similarity(&t.bank, window, size, r.feature_focus);
     let (now, a0) = (t.angle, t.initial_angle);
     let off = |a: f64| crate::geometry::wrap_angle(a - a0).abs();
     let away = |rel: f64| !r.free_return || off(now + rel) > off(now);
@@ -946,30 +935,31 @@ impl NanoTracker {
                 centre.y.clamp(0.0, (fh - 1.0).max(0.0)),
             );
         }
-        // The target's offset in the middle search pass's feature map (cells from its centre).
+        // The search features at the target's offset in the middle pass's map (cells from its
+        // centre), for R's feature scoring and the learned template.
         let x = features
             .first()
             .ok_or_else(|| TrackError::Unavailable("missing search features".into()))?;
         let at = (dx * scale_factor / STRIDE, dy * scale_factor / STRIDE);
+        let by_features = turning && p.rotation.scoring == AngleScoring::Features;
+        let window = (by_features || p.template_lr > 0.0).then(|| search_window(x, at));
         if turning {
-            let rel = match p.rotation.scoring {
-                AngleScoring::Head => t.bank_angles[angle_idx[win_angle]],
-                AngleScoring::Features => {
-                    let size = (tw / STRIDE, th / STRIDE);
-                    if score >= p.rotation.min_score {
-                        feature_turn(t, x, at, size, &p.rotation)
-                    } else {
-                        0.0
-                    }
+            let rel = match (p.rotation.scoring, &window) {
+                (AngleScoring::Features, Some(w)) if score >= p.rotation.min_score => {
+                    feature_turn(t, w, (tw / STRIDE, th / STRIDE), &p.rotation)
                 }
+                (AngleScoring::Features, _) => 0.0,
+                (AngleScoring::Head, _) => t.bank_angles[angle_idx[win_angle]],
             };
             t.angle = crate::geometry::wrap_angle(t.angle + p.rotation.angle_lr * rel);
             for (i, &a) in angle_idx.iter().enumerate() {
                 t.angle_evidence[a] = angle_evidence[i];
             }
         }
-        if p.template_lr > 0.0 && at.0.is_finite() && at.1.is_finite() {
-            t.learn_template(&search_window(x, at), p.template_lr, p.template_anchor);
+        if let Some(w) =
+            window.filter(|_| p.template_lr > 0.0 && at.0.is_finite() && at.1.is_finite())
+        {
+            t.learn_template(&w, p.template_lr, p.template_anchor);
         }
         self.times.post += tp.elapsed();
         let region = RotatedRect::new(t.centre.x, t.centre.y, t.w, t.h, t.angle);
@@ -1148,11 +1138,12 @@ mod tests {
         );
         let bank = [other, aligned];
         for focus in [0.0, 1.0] {
-            let sim = feature_similarity(&bank, &x, (0.5, 0.0), (4.0, 3.0), focus);
+            let sim = feature_similarity(&bank, &window, (4.0, 3.0), focus);
             assert!((sim[1] - 1.0).abs() < 1e-6, "{sim:?}");
             assert!(sim[0] < 0.99, "{sim:?}");
         }
-        let sim = feature_similarity(&bank, &x, (f64::NAN, 0.0), (4.0, 3.0), 1.0);
+        let nowhere = search_window(&x, (f64::NAN, 0.0));
+        let sim = feature_similarity(&bank, &nowhere, (4.0, 3.0), 1.0);
         assert_eq!(sim, vec![0.0, 0.0]);
     }
 
