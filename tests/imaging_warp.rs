@@ -1,9 +1,10 @@
 //! Rotated, scaled sampling: identity, exactness on linear images, 90° turns, round trips,
-//! the sub-pixel centre convention, replicated borders and the constant border.
+//! the sub-pixel centre convention, replicated borders, the constant border and the two-thread row
+//! split.
 
 use ndarray::{Array3, s};
 use rotrack::imaging::Planar;
-use rotrack::imaging::warp::{Border, Warp, sample_into};
+use rotrack::imaging::warp::{Border, Warp, sample_into, sample_planes};
 
 /// A deterministic textured frame.
 fn textured(ch: usize, h: usize, w: usize) -> Planar {
@@ -378,4 +379,38 @@ fn a_constant_border_changes_only_samples_whose_taps_leave_the_frame() {
     sample_into(g.view(), &w, Border::Constant([5.0; 3]), &mut out);
     assert_eq!(out.slice(s![0, .., ..]), out.slice(s![2, .., ..]));
     assert_eq!(out[[0, 0, 0]], 5.0);
+}
+
+#[test]
+fn large_crops_split_over_two_threads_give_the_same_bits_and_planes_take_any_order() {
+    // 3 × 160 × 160 outputs pass the split threshold; a rotated, partly outside crop with a
+    // constant border exercises the sampled, recomputed and constant columns of every row.
+    let f = textured(3, 120, 150);
+    let w = Warp {
+        cx: 20.0,
+        cy: 100.0,
+        angle: 0.7,
+        scale: 1.3,
+    };
+    let border = Border::Constant([5.0, 6.0, 7.0]);
+    let mut alone = Planar::zeros((3, 160, 160));
+    sample_into(f.view(), &w, border, &mut alone);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let mut split = Planar::zeros((3, 160, 160));
+    pool.install(|| sample_into(f.view(), &w, border, &mut split));
+    assert_eq!(split, alone);
+    assert!(alone.iter().any(|&v| v == 6.0) && alone.iter().any(|&v| v != 6.0 && v != 5.0));
+    // Planes handed over in reverse order receive the same channels.
+    let mut reversed = Planar::zeros((3, 160, 160));
+    {
+        let data = reversed.as_slice_mut().unwrap();
+        let mut planes: Vec<&mut [f32]> = data.chunks_exact_mut(160 * 160).rev().collect();
+        pool.install(|| sample_planes(f.view(), &w, border, 160, &mut planes));
+    }
+    for k in 0..3 {
+        assert_eq!(reversed.slice(s![2 - k, .., ..]), alone.slice(s![k, .., ..]));
+    }
 }

@@ -3,7 +3,7 @@
 
 use crate::imaging::warp::{self, Border, Warp};
 use crate::tracking::nano::ChannelOrder;
-use ndarray::{Array3, ArrayView3, s};
+use ndarray::{Array3, ArrayView3};
 
 /// Per-channel mean of a frame (RGB order; a grey frame gives its mean three times).
 pub fn channel_mean(frame: ArrayView3<f32>) -> [f32; 3] {
@@ -53,8 +53,8 @@ pub struct CropSpec {
 
 /// Fills `out` (shape `(3, N, N)`) with the crop: `out[k, i, j]` is channel `order[k]` of `frame`
 /// bilinearly sampled at `(cx, cy) + R(angle)·((j − (N−1)/2)·s, (i − (N−1)/2)·s)`, `s = side / N`,
-/// where taps outside the frame read `fill` (given in RGB order): [`warp::sample_into`] with a
-/// constant border, the planes then put in the network's order.
+/// where taps outside the frame read `fill` (given in RGB order): [`warp::sample_planes`] with a
+/// constant border, into the planes of `out` in the network's order.
 pub fn crop_into(
     frame: ArrayView3<f32>,
     spec: &CropSpec,
@@ -62,17 +62,24 @@ pub fn crop_into(
     order: ChannelOrder,
     out: &mut Array3<f32>,
 ) {
+    let (oc, oh, ow) = out.dim();
     let w = Warp {
         cx: spec.cx,
         cy: spec.cy,
         angle: spec.angle,
-        scale: spec.side / out.dim().2.max(1) as f64,
+        scale: spec.side / ow.max(1) as f64,
     };
-    warp::sample_into(frame, &w, Border::Constant(fill), out);
-    if order == ChannelOrder::Bgr && out.dim().0 >= 3 {
-        let (r, b) = out.multi_slice_mut((s![0, .., ..], s![2, .., ..]));
-        ndarray::Zip::from(r).and(b).for_each(std::mem::swap);
+    if !out.is_standard_layout() {
+        *out = Array3::zeros((oc, oh, ow));
     }
+    let Some(dst) = out.as_slice_mut().filter(|d| !d.is_empty()) else {
+        return;
+    };
+    let mut planes: Vec<&mut [f32]> = dst.chunks_exact_mut(oh * ow).collect();
+    if order == ChannelOrder::Bgr && planes.len() >= 3 {
+        planes.swap(0, 2);
+    }
+    warp::sample_planes(frame, &w, Border::Constant(fill), ow, &mut planes);
 }
 
 #[cfg(test)]

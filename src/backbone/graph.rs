@@ -112,7 +112,7 @@ pub struct State {
 #[derive(Debug, Default)]
 struct Work {
     scratch: [Scratch; 2],
-    phases: Vec<f32>,
+    phases: kernels::InputPhases,
     /// Whether large convolutions split their output channels over two threads.
     split: bool,
 }
@@ -894,12 +894,12 @@ fn conv(x: &[f32], g: &ConvShape, f: &Filter, kind: ConvKind, work: &mut Work, y
         1
     };
     if kind == ConvKind::General {
-        kernels::input_phases(x, g, &mut work.phases);
+        kernels::input_phases(x, g, &mut work.phases, halves == 2);
     }
     let Work {
         scratch, phases, ..
     } = work;
-    let phases: &[f32] = phases;
+    let phases: &[f32] = phases.as_slice();
     let run = |channels: std::ops::Range<usize>, y: &mut [f32], scratch: &mut Scratch| match kind {
         ConvKind::Pointwise => kernels::pointwise(x, g, f, channels, y),
         ConvKind::Depthwise => kernels::depthwise(x, g, f, channels, y, scratch),

@@ -119,41 +119,48 @@ impl ConvShape {
 }
 
 /// Splits one zero-padded input plane into its `s × s` phase planes (`phases`, `s²` planes of
-/// [`ConvShape::phase_len`]): phase (`qy`, `qx`) holds the padded plane's values at rows
+/// [`ConvShape::phase_len`]), see [`fill_phase`].
+fn fill_phases(plane: &[f32], g: &ConvShape, phases: &mut [f32]) {
+    let s = g.stride;
+    for (q, phase) in phases
+        .chunks_exact_mut(g.phase_len())
+        .take(s * s)
+        .enumerate()
+    {
+        fill_phase(plane, g, (q / s, q % s), phase);
+    }
+}
+
+/// Phase (`qy`, `qx`) of one zero-padded input plane: the padded plane's values at rows
 /// `qy, qy + s, ...` and columns `qx, qx + s, ...`. Output (`oy`, `ox`) of kernel tap (`ky`,
 /// `kx`) then reads phase (`ky mod s`, `kx mod s`) at (`oy + ky div s`, `ox + kx div s`): for a
 /// fixed tap, the whole output plane reads one contiguous run of a phase plane.
 ///
 /// Only the values that come from the plane are written: the padding is the same for every
-/// channel of a convolution, so the caller zeroes the buffer once per convolution.
-fn fill_phases(plane: &[f32], g: &ConvShape, phases: &mut [f32]) {
-    let (s, rows, pw) = (g.stride, g.phase_rows(), g.phase_width());
+/// channel of a convolution, so the caller zeroes the buffer once per convolution shape.
+fn fill_phase(plane: &[f32], g: &ConvShape, (qy, qx): (usize, usize), phase: &mut [f32]) {
+    let (s, pw) = (g.stride, g.phase_width());
     let (pt, pl) = (g.pad_top as isize, g.pad_left as isize);
-    for qy in 0..s {
-        for qx in 0..s {
-            let phase = &mut phases[(qy * s + qx) * rows * pw..][..rows * pw];
-            // Columns j with 0 <= s·j + qx − pl < w.
-            let first = (pl - qx as isize).max(0) as usize;
-            let j0 = first.div_ceil(s).min(pw);
-            let end = g.w as isize + pl - qx as isize;
-            let j1 = if end <= 0 {
-                0
-            } else {
-                (end as usize).div_ceil(s).clamp(j0, pw)
-            };
-            if j0 >= j1 {
-                continue;
-            }
-            let from = ((s * j0 + qx) as isize - pl) as usize;
-            for (i, dst) in phase.chunks_exact_mut(pw).enumerate() {
-                let y = (s * i + qy) as isize - pt;
-                if y < 0 || y as usize >= g.h {
-                    continue;
-                }
-                let src = &plane[y as usize * g.w + from..(y as usize + 1) * g.w];
-                gather(src, s, &mut dst[j0..j1]);
-            }
+    // Columns j with 0 <= s·j + qx − pl < w.
+    let first = (pl - qx as isize).max(0) as usize;
+    let j0 = first.div_ceil(s).min(pw);
+    let end = g.w as isize + pl - qx as isize;
+    let j1 = if end <= 0 {
+        0
+    } else {
+        (end as usize).div_ceil(s).clamp(j0, pw)
+    };
+    if j0 >= j1 {
+        return;
+    }
+    let from = ((s * j0 + qx) as isize - pl) as usize;
+    for (i, dst) in phase.chunks_exact_mut(pw).take(g.phase_rows()).enumerate() {
+        let y = (s * i + qy) as isize - pt;
+        if y < 0 || y as usize >= g.h {
+            continue;
         }
+        let src = &plane[y as usize * g.w + from..(y as usize + 1) * g.w];
+        gather(src, s, &mut dst[j0..j1]);
     }
 }
 
@@ -478,19 +485,62 @@ mod panel {
     }
 }
 
-/// The phase planes of every input channel, for [`general`].
-pub fn input_phases(x: &[f32], g: &ConvShape, phases: &mut Vec<f32>) {
-    let (plane_in, per_channel) = (g.h * g.w, g.stride * g.stride * g.phase_len());
-    let phases = grown(phases, g.cin * per_channel + g.slack());
-    phases.fill(0.0);
-    for (ci, ph) in phases.chunks_exact_mut(per_channel).take(g.cin).enumerate() {
-        fill_phases(&x[ci * plane_in..][..plane_in], g, ph);
+/// The phase planes of every input channel, for [`general`]: `cin · s²` planes of
+/// [`ConvShape::phase_len`] and the slack, each plane filled on its own (with `split`, the planes
+/// in two halves on two threads through `rayon::join`). The padding is zeroed only when the
+/// buffer last held another shape (values are only ever written inside the planes).
+pub fn input_phases(x: &[f32], g: &ConvShape, phases: &mut InputPhases, split: bool) {
+    let (plane_in, len, s) = (g.h * g.w, g.phase_len(), g.stride);
+    let total = g.cin * s * s * len + g.slack();
+    if phases.shape.as_ref() != Some(g) {
+        phases.data.clear();
+        phases.data.resize(total, 0.0);
+        phases.shape = Some(*g);
+    }
+    let planes = &mut phases.data[..g.cin * s * s * len];
+    let fill = |first: usize, planes: &mut [f32]| {
+        for (k, ph) in planes.chunks_exact_mut(len).enumerate() {
+            let (ci, q) = ((first + k) / (s * s), (first + k) % (s * s));
+            fill_phase(&x[ci * plane_in..][..plane_in], g, (q / s, q % s), ph);
+        }
+    };
+    let count = g.cin * s * s;
+    if split && count >= 2 {
+        let mid = count / 2;
+        let (a, b) = planes.split_at_mut(mid * len);
+        rayon::join(|| fill(0, a), || fill(mid, b));
+    } else {
+        fill(0, planes);
     }
 }
 
+/// The input phases of a dense convolution ([`input_phases`]) and the shape they were laid out
+/// for.
+#[derive(Debug, Default)]
+pub struct InputPhases {
+    data: Vec<f32>,
+    shape: Option<ConvShape>,
+}
+
+impl InputPhases {
+    /// The planes and their slack.
+    pub fn as_slice(&self) -> &[f32] {
+        &self.data
+    }
+}
+
+/// Output channels that one pass of [`general`] computes together (they share every load of the
+/// input phases).
+const GROUP: usize = 8;
+
+/// Outputs per channel of one block of [`general`]: with [`GROUP`] channels, 128 accumulators in
+/// registers.
+const GENERAL_BLOCK: usize = 16;
+
 /// Dense convolution (one group) of the output channels in `channels`, into `y` (their planes),
-/// computed like [`depthwise`] from every input channel's phase planes ([`input_phases`]): per
-/// output channel one pass over (input channel, tap). Suits few input channels (the networks'
+/// computed like [`depthwise`] from every input channel's phase planes ([`input_phases`]): for
+/// [`GROUP`] output channels at a time, one pass over blocks of outputs, each block summed over
+/// (input channel, tap) in that order from the bias. Suits few input channels (the networks'
 /// first layer: 3).
 pub fn general(
     phases: &[f32],
@@ -503,16 +553,58 @@ pub fn general(
     let (plane_out, taps) = (g.oh * g.ow, g.kh * g.kw);
     let (pw, wide_len) = (g.phase_width(), g.wide_len());
     let per_channel = g.stride * g.stride * g.phase_len();
-    let wide = grown(&mut scratch.wide, wide_len);
+    let depth = g.cin * taps;
+    let wide = grown(&mut scratch.wide, GROUP * wide_len);
     // Taps over (input channel, ky, kx), the weights' order within an output channel.
-    let offsets: Vec<usize> = (0..g.cin * taps)
+    let offsets: Vec<usize> = (0..depth)
         .map(|t| (t / taps) * per_channel + tap_offset(g, (t % taps) / g.kw, t % g.kw))
         .collect();
-    for (co, out) in channels.zip(y.chunks_exact_mut(plane_out)) {
-        let wc = &f.weights[co * g.cin * taps..][..g.cin * taps];
-        taps_into(phases, &offsets, wc, f.bias[co], wide);
-        narrow(wide, pw, g.ow, f.act, out);
+    let outs = y[..channels.len() * plane_out].chunks_mut(GROUP * plane_out);
+    let mut weights = vec![[0.0f32; GROUP]; depth];
+    for (c0, out) in channels.clone().step_by(GROUP).zip(outs) {
+        let n = GROUP.min(channels.end - c0);
+        let mut bias = [0.0f32; GROUP];
+        for k in 0..n {
+            bias[k] = f.bias[c0 + k];
+            for (t, w) in weights.iter_mut().enumerate() {
+                w[k] = f.weights[(c0 + k) * depth + t];
+            }
+        }
+        for start in (0..wide_len).step_by(GENERAL_BLOCK) {
+            let acc = group_block(phases, &offsets, &weights, bias, start);
+            for (k, a) in acc.iter().enumerate().take(n) {
+                wide[k * wide_len + start..][..GENERAL_BLOCK].copy_from_slice(a);
+            }
+        }
+        for (k, out) in out.chunks_exact_mut(plane_out).enumerate() {
+            narrow(&wide[k * wide_len..][..wide_len], pw, g.ow, f.act, out);
+        }
     }
+}
+
+/// One block of [`general`]: [`GENERAL_BLOCK`] consecutive outputs from `start` of [`GROUP`]
+/// output channels, each `bias + Σ_t weights[t] · src[offsets[t] + i]` summed in tap order (as
+/// [`taps_block`] sums one channel), every source value loaded once for the group.
+#[inline(always)]
+fn group_block(
+    src: &[f32],
+    offsets: &[usize],
+    weights: &[[f32; GROUP]],
+    bias: [f32; GROUP],
+    start: usize,
+) -> [[f32; GENERAL_BLOCK]; GROUP] {
+    let mut acc = bias.map(|b| [b; GENERAL_BLOCK]);
+    for (&off, w) in offsets.iter().zip(weights) {
+        let Some(values) = src.get(off + start..off + start + GENERAL_BLOCK) else {
+            continue;
+        };
+        for (a, &wk) in acc.iter_mut().zip(w) {
+            for (o, &v) in a.iter_mut().zip(values) {
+                *o = v.mul_add(wk, *o);
+            }
+        }
+    }
+    acc
 }
 
 /// Mean of each of the `x.len() / plane` planes of `x`, into `y`.
@@ -648,8 +740,17 @@ mod tests {
         let g = shape((3, 5), (11, 9), 3, 2, 1);
         let (x, f) = (values(3 * 99, 4), filter(values(5 * 27, 5), values(5, 6)));
         let mut y = vec![0.0; 5 * g.oh * g.ow];
-        let (mut scratch, mut phases) = (Scratch::default(), Vec::new());
-        input_phases(&x, &g, &mut phases);
+        let (mut scratch, mut phases) = (Scratch::default(), InputPhases::default());
+        input_phases(&x, &g, &mut phases, false);
+        let phases_once = phases.as_slice().to_vec();
+        // Filled again for the same shape (padding kept, not re-zeroed) and on two threads.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| input_phases(&x, &g, &mut phases, true));
+        assert_eq!(phases.as_slice(), phases_once);
+        let phases = phases_once;
         general(&phases, &g, &f, 0..5, &mut y, &mut scratch);
         assert_close(&y, &reference(&x, &g, &f.weights, &f.bias, 1));
         let plane = g.oh * g.ow;
@@ -663,8 +764,10 @@ mod tests {
             filter(values(2 * 27, 11), values(2, 12)),
         );
         let mut y2 = vec![0.0; 2 * 36];
-        input_phases(&x2, &g2, &mut phases);
-        general(&phases, &g2, &f2, 0..2, &mut y2, &mut scratch);
+        let mut phases = InputPhases::default();
+        input_phases(&values(3 * 99, 13), &g, &mut phases, false);
+        input_phases(&x2, &g2, &mut phases, false);
+        general(phases.as_slice(), &g2, &f2, 0..2, &mut y2, &mut scratch);
         assert_close(&y2, &reference(&x2, &g2, &f2.weights, &f2.bias, 1));
 
         let g = shape((6, 7), (5, 4), 1, 1, 0);

@@ -3,6 +3,7 @@
 
 use super::Planar;
 use ndarray::ArrayView3;
+use std::ops::Range;
 
 /// Where a patch is taken from: its centre in the frame, its rotation and its scale.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,23 +34,16 @@ const BLOCK: usize = 32;
 /// of its right and lower neighbours, and its fractional position between them.
 type Taps<'a> = (&'a [usize], &'a [(usize, usize)], &'a [(f32, f32)]);
 
+/// Output values (rows × columns × sampled channels) from which [`sample_planes`] splits its rows
+/// over two threads when it runs on a rayon worker (the learned tracker's 255 × 255 crops; the
+/// hand-crafted trackers' windows are smaller). Each value is computed the same way either way.
+const SPLIT_VALUES: usize = 1 << 16;
+
 /// Fills `out` (shape `(channels, H, W)`) so that `out[c, i, j]` is `frame[c]` sampled bilinearly at
 /// `(cx, cy) + R(angle) · ((j - (W-1)/2) · scale, (i - (H-1)/2) · scale)`,
-/// with taps outside the frame as `border` says. `out` normally has the frame's channel count;
-/// extra output channels repeat the last sampled one. An empty frame or a non-finite warp gives
-/// zeros with [`Border::Replicate`] and the constant with [`Border::Constant`].
-///
-/// Every sample is computed with replicated borders first; with [`Border::Constant`] the columns
-/// of a row whose taps may leave the frame (an interval found per row, widened by a column on
-/// each side against rounding) are then recomputed with the constant, and those whose point lies
-/// more than a pixel outside the frame (all four taps out) are set to it without sampling. Inside
-/// the frame both give the same bits.
+/// with taps outside the frame as `border` says: [`sample_planes`] on the planes of `out`.
 pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, border: Border, out: &mut Planar) {
-    let (ch, fh, fw) = frame.dim();
     let (oc, oh, ow) = out.dim();
-    let finite = [warp.cx, warp.cy, warp.angle, warp.scale]
-        .iter()
-        .all(|v| v.is_finite());
     if !out.is_standard_layout() {
         *out = Planar::zeros((oc, oh, ow));
     }
@@ -59,111 +53,188 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, border: Border, out: &mu
     if dst.is_empty() {
         return;
     }
+    let mut planes: Vec<&mut [f32]> = dst.chunks_exact_mut(oh * ow).collect();
+    sample_planes(frame, warp, border, ow, &mut planes);
+}
+
+/// [`sample_into`] into separate output planes of `W = width` columns (all of one length, a
+/// whole number of rows): `planes[c]` gets `frame[c]`. There are normally as many planes as frame
+/// channels; extra planes repeat the last sampled one. An empty frame or a non-finite warp gives
+/// zeros with [`Border::Replicate`] and the constant with [`Border::Constant`]. Large outputs
+/// sampled on a rayon worker split their rows in two halves run with `rayon::join`.
+///
+/// Every sample is computed with replicated borders first; with [`Border::Constant`] the columns
+/// of a row whose taps may leave the frame (an interval found per row, widened by a column on
+/// each side against rounding) are then recomputed with the constant, and those whose point lies
+/// more than a pixel outside the frame (all four taps out) are set to it without sampling. Inside
+/// the frame both give the same bits.
+pub fn sample_planes(
+    frame: ArrayView3<f32>,
+    warp: &Warp,
+    border: Border,
+    width: usize,
+    planes: &mut [&mut [f32]],
+) {
+    let (ch, fh, fw) = frame.dim();
+    let oplane = planes.first().map_or(0, |p| p.len());
+    if width == 0 || oplane == 0 || planes.iter().any(|p| p.len() != oplane) {
+        return;
+    }
+    let oh = oplane / width;
+    let finite = [warp.cx, warp.cy, warp.angle, warp.scale]
+        .iter()
+        .all(|v| v.is_finite());
     if ch == 0 || fh == 0 || fw == 0 || !finite {
-        match border {
-            Border::Replicate => dst.fill(0.0),
-            Border::Constant(fill) => {
-                for (k, plane) in dst.chunks_exact_mut(oh * ow).enumerate() {
-                    plane.fill(fill[k.min(2)]);
-                }
-            }
+        for (k, plane) in planes.iter_mut().enumerate() {
+            plane.fill(match border {
+                Border::Replicate => 0.0,
+                Border::Constant(fill) => fill[k.min(2)],
+            });
         }
         return;
     }
     let frame = frame.as_standard_layout();
     let Some(src) = frame.as_slice() else { return };
-    let (fplane, oplane) = (fh * fw, oh * ow);
-    let (s, c) = warp.angle.sin_cos();
-    let (ox, oy) = ((ow as f64 - 1.0) / 2.0, (oh as f64 - 1.0) / 2.0);
-    let (maxx, maxy) = ((fw - 1) as f64, (fh - 1) as f64);
-    let fwf = fw as f64;
-    // Frame displacement per output column.
-    let (dxj, dyj) = (c * warp.scale, s * warp.scale);
-    let used = oc.min(ch);
-    // Columns go in blocks: their bilinear taps first, then the values of every channel at
-    // them (the three planes of a colour frame together, reading each tap once).
-    let mut base = [0usize; BLOCK];
-    let mut step = [(0usize, 0usize); BLOCK];
-    let mut frac = [(0f32, 0f32); BLOCK];
-    for i in 0..oh {
-        let v = (i as f64 - oy) * warp.scale;
-        let u0 = -ox * warp.scale;
-        // Frame coordinates of column 0 of this row; column j adds j·(dxj, dyj).
-        let (x_row, y_row) = (warp.cx + c * u0 - s * v, warp.cy + s * u0 + c * v);
-        let (row, step_j) = ((x_row, y_row), (dxj, dyj));
-        // With a constant border, columns whose point lies beyond a pixel outside the frame are
-        // the constant alone: only `near` columns are sampled.
-        let near = match border {
-            Border::Replicate => (0, ow),
-            Border::Constant(_) => columns_within(
-                row,
-                step_j,
-                (-1.0, maxx + 1.0),
-                (-1.0, maxy + 1.0),
-                ow,
-                Fit::Cover,
-            ),
-        };
-        for j0 in (near.0..near.1).step_by(BLOCK) {
-            let n = BLOCK.min(near.1 - j0);
-            for t in 0..n {
-                let j = (j0 + t) as f64;
-                let x = (x_row + j * dxj).clamp(0.0, maxx);
-                let y = (y_row + j * dyj).clamp(0.0, maxy);
-                // Whole pixels stay in f64 (exact below 2^53), which keeps the loop vectorised;
-                // f64 → i64 is one instruction, f64 → usize is not.
-                let (x0, y0) = (x.floor(), y.floor());
-                frac[t] = ((x - x0) as f32, (y - y0) as f32);
-                // Offsets of the right and lower neighbours (0 on the last column / row: replicate).
-                step[t] = (usize::from(x0 < maxx), if y0 < maxy { fw } else { 0 });
-                base[t] = (y0 * fwf + x0) as i64 as usize;
-            }
-            let o = i * ow + j0;
-            let taps = (&base[..n], &step[..n], &frac[..n]);
-            let mut outs = dst.chunks_exact_mut(oplane).map(|d| &mut d[o..o + n]);
-            // SAFETY: each plane holds `fh · fw` values. The clamps put x0 in 0..=fw−1 and y0
-            // in 0..=fh−1 (a NaN coordinate gives x0 = y0 = 0 and both steps 0), so
-            // b = y0·fw + x0 ≤ fh·fw − 1, and a step is non-zero only when its neighbour
-            // exists: b + sy + sx ≤ fh·fw − 1.
-            unsafe {
-                if used == 3 {
-                    let planes = [0, 1, 2].map(|k| &src[k * fplane..(k + 1) * fplane]);
-                    lerp(
-                        planes,
-                        [(); 3].map(|_| outs.next().unwrap_or_default()),
-                        taps,
-                    );
-                } else {
-                    for (p, out) in src.chunks_exact(fplane).zip(outs).take(used) {
-                        lerp([p], [out], taps);
+    let used = planes.len().min(ch);
+    let source = Source {
+        src,
+        fh,
+        fw,
+        oh,
+        ow: width,
+        used,
+    };
+    let (sampled, rest) = planes.split_at_mut(used);
+    if oh >= 2 && oplane * used >= SPLIT_VALUES && rayon::current_thread_index().is_some() {
+        let mid = oh / 2;
+        let (mut top, mut bottom): (Vec<&mut [f32]>, Vec<&mut [f32]>) = sampled
+            .iter_mut()
+            .map(|p| p.split_at_mut(mid * width))
+            .unzip();
+        rayon::join(
+            || source.rows(warp, border, 0..mid, &mut top),
+            || source.rows(warp, border, mid..oh, &mut bottom),
+        );
+    } else {
+        source.rows(warp, border, 0..oh, sampled);
+    }
+    if let Some(last) = sampled.last() {
+        for plane in rest.iter_mut() {
+            plane.copy_from_slice(last);
+        }
+    }
+}
+
+/// The frame being sampled (its first `used` channels, contiguous planes of `fh × fw`) and the
+/// output's height and width.
+struct Source<'a> {
+    src: &'a [f32],
+    fh: usize,
+    fw: usize,
+    oh: usize,
+    ow: usize,
+    used: usize,
+}
+
+impl Source<'_> {
+    /// Output rows `rows` of [`sample_planes`] into `dst`: one slice per sampled channel, holding
+    /// those rows only.
+    fn rows(&self, warp: &Warp, border: Border, rows: Range<usize>, dst: &mut [&mut [f32]]) {
+        let Source {
+            src,
+            fh,
+            fw,
+            oh,
+            ow,
+            used,
+        } = *self;
+        let fplane = fh * fw;
+        let (s, c) = warp.angle.sin_cos();
+        let (ox, oy) = ((ow as f64 - 1.0) / 2.0, (oh as f64 - 1.0) / 2.0);
+        let (maxx, maxy) = ((fw - 1) as f64, (fh - 1) as f64);
+        let fwf = fw as f64;
+        // Frame displacement per output column.
+        let (dxj, dyj) = (c * warp.scale, s * warp.scale);
+        // Columns go in blocks: their bilinear taps first, then the values of every channel at
+        // them (the three planes of a colour frame together, reading each tap once).
+        let mut base = [0usize; BLOCK];
+        let mut step = [(0usize, 0usize); BLOCK];
+        let mut frac = [(0f32, 0f32); BLOCK];
+        for (r, i) in rows.enumerate() {
+            let v = (i as f64 - oy) * warp.scale;
+            let u0 = -ox * warp.scale;
+            // Frame coordinates of column 0 of this row; column j adds j·(dxj, dyj).
+            let (x_row, y_row) = (warp.cx + c * u0 - s * v, warp.cy + s * u0 + c * v);
+            let (row, step_j) = ((x_row, y_row), (dxj, dyj));
+            // With a constant border, columns whose point lies beyond a pixel outside the frame
+            // are the constant alone: only `near` columns are sampled.
+            let near = match border {
+                Border::Replicate => (0, ow),
+                Border::Constant(_) => columns_within(
+                    row,
+                    step_j,
+                    (-1.0, maxx + 1.0),
+                    (-1.0, maxy + 1.0),
+                    ow,
+                    Fit::Cover,
+                ),
+            };
+            for j0 in (near.0..near.1).step_by(BLOCK) {
+                let n = BLOCK.min(near.1 - j0);
+                for t in 0..n {
+                    let j = (j0 + t) as f64;
+                    let x = (x_row + j * dxj).clamp(0.0, maxx);
+                    let y = (y_row + j * dyj).clamp(0.0, maxy);
+                    // Whole pixels stay in f64 (exact below 2^53), which keeps the loop
+                    // vectorised; f64 → i64 is one instruction, f64 → usize is not.
+                    let (x0, y0) = (x.floor(), y.floor());
+                    frac[t] = ((x - x0) as f32, (y - y0) as f32);
+                    // Offsets of the right and lower neighbours (0 on the last column / row:
+                    // replicate).
+                    step[t] = (usize::from(x0 < maxx), if y0 < maxy { fw } else { 0 });
+                    base[t] = (y0 * fwf + x0) as i64 as usize;
+                }
+                let o = r * ow + j0;
+                let taps = (&base[..n], &step[..n], &frac[..n]);
+                let mut outs = dst.iter_mut().map(|d| &mut d[o..o + n]);
+                // SAFETY: each plane holds `fh · fw` values. The clamps put x0 in 0..=fw−1 and y0
+                // in 0..=fh−1 (a NaN coordinate gives x0 = y0 = 0 and both steps 0), so
+                // b = y0·fw + x0 ≤ fh·fw − 1, and a step is non-zero only when its neighbour
+                // exists: b + sy + sx ≤ fh·fw − 1.
+                unsafe {
+                    if used == 3 {
+                        let planes = [0, 1, 2].map(|k| &src[k * fplane..(k + 1) * fplane]);
+                        lerp(
+                            planes,
+                            [(); 3].map(|_| outs.next().unwrap_or_default()),
+                            taps,
+                        );
+                    } else {
+                        for (p, out) in src.chunks_exact(fplane).zip(outs).take(used) {
+                            lerp([p], [out], taps);
+                        }
                     }
                 }
             }
-        }
-        if let Border::Constant(fill) = border {
-            let (lo, hi) = columns_within(row, step_j, (0.0, maxx), (0.0, maxy), ow, Fit::Inside);
-            let (lo, hi) = if lo < hi { (lo, hi) } else { (near.1, near.1) };
-            for (k, (p, d)) in src
-                .chunks_exact(fplane)
-                .zip(dst.chunks_exact_mut(oplane))
-                .take(used)
-                .enumerate()
-            {
-                let (fill, d) = (fill[k.min(2)], &mut d[i * ow..][..ow]);
-                d[..near.0].fill(fill);
-                d[near.1..].fill(fill);
-                for j in (near.0..lo.max(near.0)).chain(hi..near.1) {
-                    let (x, y) = (x_row + j as f64 * dxj, y_row + j as f64 * dyj);
-                    d[j] = constant_sample(p, fw, (x, y), (maxx, maxy), fill);
+            if let Border::Constant(fill) = border {
+                let (lo, hi) =
+                    columns_within(row, step_j, (0.0, maxx), (0.0, maxy), ow, Fit::Inside);
+                let (lo, hi) = if lo < hi { (lo, hi) } else { (near.1, near.1) };
+                for (k, (p, d)) in src
+                    .chunks_exact(fplane)
+                    .zip(dst.iter_mut())
+                    .take(used)
+                    .enumerate()
+                {
+                    let (fill, d) = (fill[k.min(2)], &mut d[r * ow..][..ow]);
+                    d[..near.0].fill(fill);
+                    d[near.1..].fill(fill);
+                    for j in (near.0..lo.max(near.0)).chain(hi..near.1) {
+                        let (x, y) = (x_row + j as f64 * dxj, y_row + j as f64 * dyj);
+                        d[j] = constant_sample(p, fw, (x, y), (maxx, maxy), fill);
+                    }
                 }
             }
-        }
-    }
-    if oc > used {
-        let (filled, rest) = dst.split_at_mut(used * oplane);
-        let last = &filled[(used - 1) * oplane..];
-        for plane in rest.chunks_exact_mut(oplane) {
-            plane.copy_from_slice(last);
         }
     }
 }
