@@ -411,6 +411,9 @@ fn large_crops_split_over_two_threads_give_the_same_bits_and_planes_take_any_ord
         pool.install(|| sample_planes(f.view(), &w, border, 160, &mut planes));
     }
     for k in 0..3 {
-        assert_eq!(reversed.slice(s![2 - k, .., ..]), alone.slice(s![k, .., ..]));
+        assert_eq!(
+            reversed.slice(s![2 - k, .., ..]),
+            alone.slice(s![k, .., ..])
+        );
     }
 }
