@@ -348,8 +348,10 @@ fn bias_act(y: &mut [f32], plane: usize, bias: &[f32], act: Act) {
 /// `y` (their planes): `weights (cout × cin) · x (cin × hw)` for those rows, plus bias, then the
 /// activation. The product runs in the AVX2 panel kernel when the CPU has it and `hw` is a
 /// multiple of 16 (every map of the networks but the 1×1 channel attention), with the bias and
-/// (all but sigmoid and exp) the activation applied in registers before the one store; else
-/// through `matrixmultiply`. The two sum in different orders, so results depend on the CPU.
+/// (all but sigmoid and exp) the activation applied in registers before the one store, and in
+/// its AVX-512 form (the same operations per value, twice the columns per instruction) when the
+/// CPU has AVX-512F and `hw` is a multiple of 32; else through `matrixmultiply`, which sums in
+/// another order, so results depend on the CPU having AVX2.
 pub fn pointwise(x: &[f32], g: &ConvShape, f: &Filter, channels: Range<usize>, y: &mut [f32]) {
     let hw = g.h * g.w;
     #[cfg(target_arch = "x86_64")]
@@ -362,9 +364,15 @@ pub fn pointwise(x: &[f32], g: &ConvShape, f: &Filter, channels: Range<usize>, y
         && std::arch::is_x86_feature_detected!("avx2")
         && std::arch::is_x86_feature_detected!("fma")
     {
-        // SAFETY: the CPU has AVX2 and FMA (checked above), and the lengths checked above are
-        // the ones `panel::pointwise` reads and writes.
-        let fused = unsafe { panel::pointwise(x, g.cin, hw, f, channels.clone(), y) };
+        // SAFETY: the CPU has AVX2 and FMA (checked above), AVX-512F where the wide kernel runs,
+        // and the lengths checked above are the ones `panel::pointwise*` read and write.
+        let fused = if hw.is_multiple_of(panel::WIDE_COLS)
+            && std::arch::is_x86_feature_detected!("avx512f")
+        {
+            unsafe { panel::pointwise_wide(x, g.cin, hw, f, channels.clone(), y) }
+        } else {
+            unsafe { panel::pointwise(x, g.cin, hw, f, channels.clone(), y) }
+        };
         if !fused {
             f.act.apply(&mut y[..channels.len() * hw]);
         }
@@ -477,6 +485,87 @@ mod panel {
                         let v1 = activate(_mm256_add_ps(a[1], bias));
                         _mm256_storeu_ps(out.as_mut_ptr(), v0);
                         _mm256_storeu_ps(out.as_mut_ptr().add(8), v1);
+                    }
+                }
+            }
+        }
+        fused
+    }
+
+    /// Columns of one block of [`pointwise_wide`].
+    pub const WIDE_COLS: usize = 32;
+
+    /// [`pointwise`] with blocks of [`ROWS`] × [`WIDE_COLS`] in twelve AVX-512 registers: each
+    /// output value goes through the same multiply-adds, bias and activation in the same order,
+    /// so the results are bit-identical to [`pointwise`]'s.
+    ///
+    /// # Safety
+    /// As [`pointwise`], with AVX-512F and `hw` a multiple of [`WIDE_COLS`].
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,fma")]
+    pub unsafe fn pointwise_wide(
+        x: &[f32],
+        cin: usize,
+        hw: usize,
+        f: &Filter,
+        channels: Range<usize>,
+        y: &mut [f32],
+    ) -> bool {
+        use std::arch::x86_64::*;
+        let (zero, one) = (_mm512_setzero_ps(), _mm512_set1_ps(1.0));
+        let clamp01 = |v: __m512| _mm512_min_ps(_mm512_max_ps(v, zero), one);
+        let fused = !matches!(f.act, Act::Sigmoid | Act::Exp);
+        let activate = |v: __m512| match f.act {
+            Act::Relu => _mm512_max_ps(v, zero),
+            Act::Clip(lo, hi) => {
+                _mm512_min_ps(_mm512_max_ps(v, _mm512_set1_ps(lo)), _mm512_set1_ps(hi))
+            }
+            Act::HardSigmoid(a, b) => {
+                clamp01(_mm512_fmadd_ps(v, _mm512_set1_ps(a), _mm512_set1_ps(b)))
+            }
+            Act::HardSwish => {
+                let gate = _mm512_fmadd_ps(v, _mm512_set1_ps(1.0 / 6.0), _mm512_set1_ps(0.5));
+                _mm512_mul_ps(v, clamp01(gate))
+            }
+            Act::Identity | Act::Sigmoid | Act::Exp => v,
+        };
+        let first = channels.start / ROWS;
+        let last = channels.end.div_ceil(ROWS);
+        for col in (0..hw).step_by(WIDE_COLS) {
+            for p in first..last {
+                let panel = f.packed[p * cin * ROWS..][..cin * ROWS].as_ptr();
+                let mut acc = [[_mm512_setzero_ps(); 2]; ROWS];
+                for k in 0..cin {
+                    // SAFETY (caller): row k of x has hw ≥ col + WIDE_COLS values; the panel has
+                    // cin · ROWS weights.
+                    let (b0, b1, w) = unsafe {
+                        let xs = x.as_ptr().add(k * hw + col);
+                        (
+                            _mm512_loadu_ps(xs),
+                            _mm512_loadu_ps(xs.add(16)),
+                            panel.add(k * ROWS),
+                        )
+                    };
+                    for (r, a) in acc.iter_mut().enumerate() {
+                        // SAFETY: r < ROWS, inside this input channel's weights.
+                        let wr = _mm512_set1_ps(unsafe { *w.add(r) });
+                        a[0] = _mm512_fmadd_ps(wr, b0, a[0]);
+                        a[1] = _mm512_fmadd_ps(wr, b1, a[1]);
+                    }
+                }
+                for (r, a) in acc.iter().enumerate() {
+                    let row = p * ROWS + r;
+                    if !channels.contains(&row) {
+                        continue;
+                    }
+                    let bias = _mm512_set1_ps(f.bias[row]);
+                    let out = &mut y[(row - channels.start) * hw + col..][..WIDE_COLS];
+                    // SAFETY: `out` holds WIDE_COLS = 2 × 16 values.
+                    unsafe {
+                        let v0 = activate(_mm512_add_ps(a[0], bias));
+                        let v1 = activate(_mm512_add_ps(a[1], bias));
+                        _mm512_storeu_ps(out.as_mut_ptr(), v0);
+                        _mm512_storeu_ps(out.as_mut_ptr().add(16), v1);
                     }
                 }
             }
@@ -732,6 +821,43 @@ mod tests {
             let mut part = vec![0.0; 2 * plane];
             depthwise(&x, &g, &f, 1..3, &mut part, &mut Scratch::default());
             assert_eq!(part, y[plane..3 * plane]);
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx512_pointwise_kernel_gives_the_avx2_kernels_bits() {
+        if !(std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("fma")
+            && std::arch::is_x86_feature_detected!("avx512f"))
+        {
+            eprintln!("SKIPPED: this CPU lacks AVX2, FMA or AVX-512F");
+            return;
+        }
+        let (cin, cout, hw) = (10, 13, 96);
+        let g = shape((cin, cout), (8, 12), 1, 1, 0);
+        let x = values(cin * hw, 21);
+        for act in [Act::Identity, Act::HardSwish, Act::Relu, Act::Sigmoid] {
+            let mut f = filter(values(cout * cin, 22), values(cout, 23));
+            f.act = act;
+            f.packed = pack_rows(&f.weights, cout, cin);
+            for channels in [0..cout, 4..11] {
+                let n = channels.len();
+                let mut wide = vec![0.0; n * hw];
+                pointwise(&x, &g, &f, channels.clone(), &mut wide);
+                let mut narrow = vec![0.0; n * hw];
+                // SAFETY: the features were checked above; the buffers have the sizes required.
+                let fused =
+                    unsafe { panel::pointwise(&x, cin, hw, &f, channels.clone(), &mut narrow) };
+                if !fused {
+                    f.act.apply(&mut narrow);
+                }
+                assert_eq!(wide, narrow, "{act:?} {channels:?}");
+                let want = reference(&x, &g, &f.weights, &f.bias, 1);
+                let mut want = want[channels.start * hw..channels.end * hw].to_vec();
+                act.apply(&mut want);
+                assert_close(&wide, &want);
+            }
         }
     }
 
