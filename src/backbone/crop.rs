@@ -75,11 +75,12 @@ pub fn crop_into(
     let Some(dst) = out.as_slice_mut().filter(|d| !d.is_empty()) else {
         return;
     };
-    let mut planes: Vec<&mut [f32]> = dst.chunks_exact_mut(oh * ow).collect();
-    if order == ChannelOrder::Bgr && planes.len() >= 3 {
-        planes.swap(0, 2);
-    }
-    warp::sample_planes(frame, &w, Border::Constant(fill), ow, &mut planes);
+    warp::with_planes(dst, oh * ow, |planes| {
+        if order == ChannelOrder::Bgr && planes.len() >= 3 {
+            planes.swap(0, 2);
+        }
+        warp::sample_planes(frame, &w, Border::Constant(fill), ow, planes)
+    });
 }
 
 #[cfg(test)]

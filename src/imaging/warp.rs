@@ -53,8 +53,28 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, border: Border, out: &mu
     if dst.is_empty() {
         return;
     }
-    let mut planes: Vec<&mut [f32]> = dst.chunks_exact_mut(oh * ow).collect();
-    sample_planes(frame, warp, border, ow, &mut planes);
+    with_planes(dst, oh * ow, |planes| {
+        sample_planes(frame, warp, border, ow, planes)
+    });
+}
+
+/// Planes handled without allocating (more go through a `Vec`); also the most planes whose rows
+/// [`sample_planes`] splits over two threads.
+const STACK_PLANES: usize = 4;
+
+/// Runs `f` on `data` cut into its planes of `plane` values (a whole number of them, `plane > 0`).
+pub fn with_planes<R>(data: &mut [f32], plane: usize, f: impl FnOnce(&mut [&mut [f32]]) -> R) -> R {
+    let n = data.len() / plane.max(1);
+    let mut chunks = data.chunks_exact_mut(plane.max(1));
+    if n <= STACK_PLANES {
+        let mut planes: [&mut [f32]; STACK_PLANES] = Default::default();
+        for (slot, chunk) in planes.iter_mut().zip(&mut chunks) {
+            *slot = chunk;
+        }
+        f(&mut planes[..n])
+    } else {
+        f(&mut chunks.collect::<Vec<_>>())
+    }
 }
 
 /// [`sample_into`] into separate output planes of `W = width` columns (all of one length, a
@@ -105,15 +125,24 @@ pub fn sample_planes(
         used,
     };
     let (sampled, rest) = planes.split_at_mut(used);
-    if oh >= 2 && oplane * used >= SPLIT_VALUES && rayon::current_thread_index().is_some() {
+    if oh >= 2
+        && used <= STACK_PLANES
+        && oplane * used >= SPLIT_VALUES
+        && rayon::current_thread_index().is_some()
+    {
         let mid = oh / 2;
-        let (mut top, mut bottom): (Vec<&mut [f32]>, Vec<&mut [f32]>) = sampled
+        let mut top: [&mut [f32]; STACK_PLANES] = Default::default();
+        let mut bottom: [&mut [f32]; STACK_PLANES] = Default::default();
+        for ((t, b), p) in top
             .iter_mut()
-            .map(|p| p.split_at_mut(mid * width))
-            .unzip();
+            .zip(bottom.iter_mut())
+            .zip(sampled.iter_mut())
+        {
+            (*t, *b) = p.split_at_mut(mid * width);
+        }
         rayon::join(
-            || source.rows(warp, border, 0..mid, &mut top),
-            || source.rows(warp, border, mid..oh, &mut bottom),
+            || source.rows(warp, border, 0..mid, &mut top[..used]),
+            || source.rows(warp, border, mid..oh, &mut bottom[..used]),
         );
     } else {
         source.rows(warp, border, 0..oh, sampled);
