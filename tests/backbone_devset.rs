@@ -5,17 +5,18 @@
 //! `@key=value;...` overrides `nano.*` parameters).
 
 mod backbone_common;
+mod tracking_common;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use backbone_common::iou;
 use rotrack::backbone::nano::NanoTracker;
 use rotrack::geometry::{Point, Rect, RotatedRect};
 use rotrack::tracking::Tracker;
 use rotrack::tracking::nano::ChannelOrder;
 use rotrack::tracking::nano::{NanoParams, preset};
 use rotrack::tracking::params::Params;
+use tracking_common::iou;
 
 fn env_path(var: &str, default: &str) -> PathBuf {
     std::env::var_os(var)
@@ -67,29 +68,15 @@ fn params_for(name: &str, models: &Path) -> Option<NanoParams> {
 }
 
 #[test]
-fn iou_of_identical_and_disjoint_boxes() {
-    let a = RotatedRect::new(10.0, 10.0, 4.0, 6.0, 0.3);
-    assert!((iou(&a, &a) - 1.0).abs() < 1e-9);
-    assert_eq!(iou(&a, &RotatedRect::new(100.0, 10.0, 4.0, 6.0, 0.0)), 0.0);
-    let b = RotatedRect::new(12.0, 10.0, 4.0, 4.0, 0.0);
-    let c = RotatedRect::new(10.0, 10.0, 4.0, 4.0, 0.0);
-    assert!((iou(&b, &c) - 8.0 / 24.0).abs() < 1e-9);
-}
-
-#[test]
 #[ignore = "needs ../shared models and sequences; a measurement, minutes long"]
 fn devset_mean_iou_per_preset() {
-    let Some(models) = backbone_common::model_dir() else {
-        return;
-    };
+    let models = backbone_common::model_dir();
     let data = env_path("ROTRACK_SEQUENCES", "../shared/data/sequences");
-    if !data.is_dir() {
-        eprintln!(
-            "SKIPPED: sequences not found at {} (set ROTRACK_SEQUENCES)",
-            data.display()
-        );
-        return;
-    }
+    assert!(
+        data.is_dir(),
+        "sequences not found at {} (set ROTRACK_SEQUENCES)",
+        data.display()
+    );
     let presets = std::env::var("ROTRACK_PRESETS").unwrap_or_else(|_| "nano,nano-dsr".into());
     let seqs: Vec<String> = match std::env::var("ROTRACK_SEQS") {
         Ok(s) => s.split(',').map(String::from).collect(),

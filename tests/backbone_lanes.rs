@@ -20,9 +20,9 @@ fn pattern(side: usize, seed: usize) -> Array3<f32> {
 }
 
 #[test]
+#[ignore = "needs the NanoTrack v2 network files (ROTRACK_MODELS)"]
 fn second_lane_and_threads_give_identical_features() {
-    let Some(dir) = model_dir() else { return };
-    let mut nets = Networks::load(&dir).expect("networks load");
+    let mut nets = Networks::load(&model_dir()).expect("networks load");
     nets.set_lanes(2);
     assert_eq!(nets.lanes_mut().len(), 2);
     let (a, b) = (pattern(255, 1), pattern(255, 2));
@@ -90,8 +90,9 @@ fn regions(dir: &std::path::Path, passes: bool, lanes: usize, threads: usize) ->
 }
 
 #[test]
+#[ignore = "needs the NanoTrack v2 network files (ROTRACK_MODELS)"]
 fn nano_dsr_estimates_do_not_depend_on_lanes_or_threads() {
-    let Some(dir) = model_dir() else { return };
+    let dir = model_dir();
     for passes in [true, false] {
         let reference = regions(&dir, passes, 1, 1);
         for (lanes, threads) in [(2, 1), (2, 2), (3, 2), (2, 4)] {

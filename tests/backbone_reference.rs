@@ -55,9 +55,9 @@ fn compare(name: &str, got: &Array3<f32>, r: &Value) -> f64 {
 }
 
 #[test]
+#[ignore = "needs the NanoTrack v2 network files (ROTRACK_MODELS)"]
 fn interpreter_matches_onnxruntime_on_fixed_input() {
-    let Some(dir) = model_dir() else { return };
-    let mut nets = Networks::load(&dir).expect("networks load");
+    let mut nets = Networks::load(&model_dir()).expect("networks load");
     let r = reference();
     let z = nets
         .template_features(pattern(127).view())
@@ -98,9 +98,9 @@ fn missing_model_dir_is_a_clear_error() {
 }
 
 #[test]
+#[ignore = "needs the NanoTrack v2 network files (ROTRACK_MODELS)"]
 fn wrong_input_shape_is_an_error_not_a_panic() {
-    let Some(dir) = model_dir() else { return };
-    let mut nets = Networks::load(&dir).expect("networks load");
+    let mut nets = Networks::load(&model_dir()).expect("networks load");
     let err = nets.template_features(pattern(100).view()).unwrap_err();
     assert!(matches!(err, BackboneError::Shape { .. }), "{err}");
 }

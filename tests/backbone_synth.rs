@@ -2,18 +2,19 @@
 //! target, angle included, and does better on it than plain `nano`.
 
 mod backbone_common;
+mod tracking_common;
 
-use backbone_common::{iou, model_dir};
+use backbone_common::model_dir;
 use rotrack::backbone::nano::NanoTracker;
 use rotrack::synth::{SynthConfig, generate};
 use rotrack::tracking::Tracker;
 use rotrack::tracking::nano::preset;
+use tracking_common::iou;
 
 /// Mean IoU (frames 1..) and mean absolute angle error (degrees) of `name` on `cfg`.
-fn run(name: &str, cfg: &SynthConfig) -> Option<(f64, f64)> {
-    let dir = model_dir()?;
+fn run(name: &str, cfg: &SynthConfig) -> (f64, f64) {
     let mut params = preset(name).expect("preset exists");
-    params.model_dir = Some(dir);
+    params.model_dir = Some(model_dir());
     let mut tracker = NanoTracker::new(params).expect("tracker builds");
     let seq = generate(cfg);
     let (mut sum, mut angle_err) = (0.0, 0.0);
@@ -34,18 +35,15 @@ fn run(name: &str, cfg: &SynthConfig) -> Option<(f64, f64)> {
         "{name} on {}: mean IoU {m:.3}, mean |angle error| {a:.1}°",
         cfg.name
     );
-    Some((m, a))
+    (m, a)
 }
 
 #[test]
+#[ignore = "needs the NanoTrack v2 network files (ROTRACK_MODELS)"]
 fn nano_dsr_follows_a_rotating_target() {
     let cfg = SynthConfig::rotating();
-    let Some((dsr_iou, dsr_angle)) = run("nano-dsr", &cfg) else {
-        return;
-    };
-    let Some((plain_iou, _)) = run("nano", &cfg) else {
-        return;
-    };
+    let (dsr_iou, dsr_angle) = run("nano-dsr", &cfg);
+    let (plain_iou, _) = run("nano", &cfg);
     assert!(
         dsr_iou >= BOUND_DSR,
         "nano-dsr mean IoU {dsr_iou:.3} < {BOUND_DSR}"
@@ -60,10 +58,11 @@ fn nano_dsr_follows_a_rotating_target() {
     );
 }
 
-/// Measured 0.852 (nano: 0.670) with R scored on the backbone features (0.810 with head-scored R,
+/// Measured 0.854 (nano: 0.663) as the VOT toolkit counts overlap (`rotrack::eval::overlap`,
+/// 2026-12-21; the figures after this one are exact polygon IoU): 0.852 (nano: 0.670) with R scored on the backbone features (0.810 with head-scored R,
 /// rotrack's own inference on x86-64 and the presets' OpenCV constants; 0.793 with tract 0.23.10 before `rotation.shared_boxes`; 0.867 and 0.681 with
 /// `configv2.yaml`'s); the margin absorbs float and platform differences, not a weaker tracker.
 const BOUND_DSR: f64 = 0.70;
-/// Measured 6.3° with feature-scored R (head-scored: 9.5°, 11.4° with tract before `rotation.shared_boxes`, 6.7° with `configv2.yaml`'s
+/// Measured 6.2° (6.3° earlier) with feature-scored R (head-scored: 9.5°, 11.4° with tract before `rotation.shared_boxes`, 6.7° with `configv2.yaml`'s
 /// constants; nano, which never rotates: 41.3°).
 const BOUND_ANGLE_DEG: f64 = 20.0;
