@@ -120,14 +120,20 @@ fn datasets_with_and_without_list() {
     assert!(dataset::load(&root.join("not_a_sequence")).is_err());
 }
 
-/// Reads the real dev sequences when `ROTRACK_DATA` points at `shared/data/sequences`.
+/// Reads the real dev sequences (`ROTRACK_DATA`, else `../shared/data/sequences` beside the
+/// crate): `cargo test --release --test eval_dataset -- --ignored`.
 #[test]
-fn shared_sequences_if_present() {
-    let Ok(dir) = std::env::var("ROTRACK_DATA") else {
-        eprintln!("skipped: set ROTRACK_DATA=../shared/data/sequences to read the dev sequences");
-        return;
-    };
-    let seqs = dataset::load(Path::new(&dir)).unwrap();
+#[ignore = "needs the VOT dev sequences (ROTRACK_DATA, default ../shared/data/sequences)"]
+fn shared_sequences() {
+    let dir = std::env::var_os("ROTRACK_DATA")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/sequences"));
+    assert!(
+        dir.is_dir(),
+        "dev sequences not found at {} (set ROTRACK_DATA)",
+        dir.display()
+    );
+    let seqs = dataset::load(&dir).unwrap();
     assert!(!seqs.is_empty());
     for s in &seqs {
         assert_eq!(s.frames.len(), s.groundtruth.len(), "{}", s.name);
