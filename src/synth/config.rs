@@ -1,7 +1,7 @@
 //! The settings of a synthetic sequence: [`SynthConfig`], its named kinds, resizing and
 //! stretching, validation and the clamping that `generate` applies instead.
 
-/// Largest frame side accepted by [`SynthConfig::validate`] (and enforced by [`generate`]).
+/// Largest frame side accepted by [`SynthConfig::validate`] (and enforced by [`generate`](super::generate)).
 pub const MAX_SIDE: usize = 4096;
 
 /// Image file format of the written frames.
@@ -82,7 +82,7 @@ pub struct SynthConfig {
     pub grey: bool,
     /// Supersampling factor per axis for anti-aliased target and occluder edges (1..=8).
     pub supersample: usize,
-    /// File format written by [`SynthSequence::write_vot`].
+    /// File format written by [`SynthSequence::write_vot`](super::SynthSequence::write_vot).
     pub format: FrameFormat,
     /// JPEG quality (1..=100).
     pub jpeg_quality: u8,
@@ -258,7 +258,7 @@ impl SynthConfig {
         self
     }
 
-    /// Checks every field; [`generate`] clamps the same fields silently instead.
+    /// Checks every field; [`generate`](super::generate) clamps the same fields silently instead.
     pub fn validate(&self) -> Result<(), SynthError> {
         let bad = |field: &'static str, reason: String| Err(SynthError::Invalid { field, reason });
         if !(8..=MAX_SIDE).contains(&self.width) {

@@ -3,14 +3,14 @@
 //!
 //! The target is a seeded, non-symmetric texture (colour blobs, stripes and an off-centre disc)
 //! mapped through the inverse rotation and scale with bilinear texture sampling and supersampled
-//! edges. Its ground truth is a [`RotatedRect`] in pixel-index coordinates: the rendered target
+//! edges. Its ground truth is a [`RotatedRect`](crate::geometry::RotatedRect) in pixel-index coordinates: the rendered target
 //! covers the continuous area `|u| ≤ w/2, |v| ≤ h/2` around the centre (`w` pixels across), so its
-//! VOT polygon ([`RotatedRect::corners`]) passes through the centres of its outermost pixels.
+//! VOT polygon ([`RotatedRect::corners`](crate::geometry::RotatedRect::corners)) passes through the centres of its outermost pixels.
 //! Only the background and the textures are kept in memory; frame `i` is a pure function of the
 //! configuration and `i`, so a 10 000-frame sequence costs no more to create than a 10-frame one.
 //!
-//! [`config`] holds the settings and the named kinds, [`frames`] the ground truth and the
-//! rendering, [`vot`] the files; [`textures`], [`pixels`] and [`rng`] are what they draw with.
+//! `config` holds the settings and the named kinds, `frames` the ground truth and the
+//! rendering, `vot` the files; `textures`, `pixels` and `rng` are what they draw with.
 
 mod config;
 mod frames;

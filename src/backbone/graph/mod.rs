@@ -2,7 +2,7 @@
 //! input shapes (shapes resolved, reshapes turned into views, an activation fused into the
 //! convolution before it), then run any number of times on a reusable [`State`].
 //!
-//! [`planner`] turns a graph into a [`Plan`] (per operator in `planner::operators`), [`run`]
+//! `planner` turns a graph into a [`Plan`] (per operator in `planner::operators`), `run`
 //! executes it.
 
 mod planner;

@@ -15,7 +15,7 @@ const GROUP: usize = 8;
 const GENERAL_BLOCK: usize = 16;
 
 /// Dense convolution (one group) of the output channels in `channels`, into `y` (their planes),
-/// computed like [`depthwise`] from every input channel's phase planes ([`input_phases`]): for
+/// computed like [`fn@super::depthwise`] from every input channel's phase planes ([`super::input_phases`]): for
 /// [`GROUP`] output channels at a time, one pass over blocks of outputs, each block summed over
 /// (input channel, tap) in that order from the bias. Suits few input channels (the networks'
 /// first layer: 3).
@@ -61,7 +61,7 @@ pub fn general(
 
 /// One block of [`general`]: [`GENERAL_BLOCK`] consecutive outputs from `start` of [`GROUP`]
 /// output channels, each `bias + Σ_t weights[t] · src[offsets[t] + i]` summed in tap order (as
-/// [`taps_block`] sums one channel), every source value loaded once for the group.
+/// `depthwise::taps_block` sums one channel), every source value loaded once for the group.
 #[inline(always)]
 fn group_block(
     src: &[f32],

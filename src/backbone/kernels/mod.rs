@@ -2,8 +2,8 @@
 //! a matrix product, depthwise and general through per-stride column phases), activations and
 //! pooling, on contiguous `f32` planes in CHW order.
 //!
-//! The shared types are here; [`phases`] lays out the column phases, [`depthwise`],
-//! [`dense`] and [`pointwise`] (with its x86-64 [`panel`] kernels) compute convolutions.
+//! The shared types are here; `phases` lays out the column phases, `depthwise`, `dense` and
+//! `pointwise` (with its x86-64 `panel` kernels) compute convolutions.
 
 mod dense;
 mod depthwise;
@@ -137,9 +137,9 @@ impl ConvShape {
 /// How a convolution is computed (chosen when its plan is built).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ConvKind {
-    /// 1×1, stride 1, no padding: [`pointwise`].
+    /// 1×1, stride 1, no padding: [`fn@pointwise`].
     Pointwise,
-    /// One filter per channel: [`depthwise`].
+    /// One filter per channel: [`fn@depthwise`].
     Depthwise,
     /// Dense, one group: [`general`].
     General,
@@ -183,7 +183,7 @@ impl Scratch {
     }
 }
 
-/// Outputs computed together by [`taps_into`]; wide planes are rounded up to a multiple of it
+/// Outputs computed together by `depthwise::taps_into`; wide planes are rounded up to a multiple of it
 /// (see [`ConvShape::slack`]).
 const BLOCK: usize = 64;
 

@@ -89,7 +89,7 @@ macro_rules! panel_kernel {
 }
 
 panel_kernel!(
-    /// [`super::pointwise`] with weights packed by [`super::pack_rows`]: the product, the
+    /// [`fn@super::pointwise`] with weights packed by [`super::pack_rows`]: the product, the
     /// bias, and the activation when it has a vector form here (returns whether it did; else
     /// the caller applies it). Each value is rounded as the scalar [`Act::apply`] rounds it.
     ///

@@ -93,7 +93,7 @@ fn copy(src: &[f32], dst: &mut [f32]) {
     }
 }
 
-/// The phase planes of every input channel, for [`general`]: `cin · s²` planes of
+/// The phase planes of every input channel, for [`super::general`]: `cin · s²` planes of
 /// [`ConvShape::phase_len`] and the slack, each plane filled on its own (with `split`, the planes
 /// in two halves on two threads through `rayon::join`). The padding is zeroed only when the
 /// buffer last held another shape (values are only ever written inside the planes).
