@@ -7,10 +7,10 @@ use std::path::PathBuf;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use ndarray::Array3;
-use rotrack::backbone::crop::{CropSpec, crop_into};
-use rotrack::backbone::nano::resolve_model_dir;
 use rotrack::backbone::network::{BACKBONE_FILE, Networks};
-use rotrack::tracking::nano::ChannelOrder;
+use rotrack::tracking::learned::ChannelOrder;
+use rotrack::tracking::learned::resolve_model_dir;
+use rotrack::tracking::learned::{CropSpec, crop_into};
 
 fn pattern(side: usize) -> Array3<f32> {
     Array3::from_shape_fn((3, side, side), |(c, i, j)| {

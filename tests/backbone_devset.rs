@@ -10,11 +10,11 @@ mod tracking_common;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use rotrack::backbone::nano::NanoTracker;
 use rotrack::geometry::{Point, Rect, RotatedRect};
 use rotrack::tracking::Tracker;
-use rotrack::tracking::nano::ChannelOrder;
-use rotrack::tracking::nano::{NanoParams, preset};
+use rotrack::tracking::learned::ChannelOrder;
+use rotrack::tracking::learned::LearnedParams;
+use rotrack::tracking::learned::NanoTracker;
 use rotrack::tracking::params::Params;
 use tracking_common::iou;
 
@@ -45,21 +45,21 @@ fn parse_gt(line: &str) -> Option<RotatedRect> {
 }
 
 /// `name` is a preset, optionally with `+rgb` and then `@key=value;key=value` overrides of the
-/// `nano.*` parameters (e.g. `nano-dsr@scales.passes=false;rotation.per_frame=3`).
-fn params_for(name: &str, models: &Path) -> Option<NanoParams> {
+/// learned tracker's parameters (e.g. `nano-dsr@scale.passes=false;rotation.per_frame=3`).
+fn params_for(name: &str, models: &Path) -> Option<LearnedParams> {
     let (name, overrides) = name.split_once('@').unwrap_or((name, ""));
     let (base, rgb) = match name.strip_suffix("+rgb") {
         Some(b) => (b, true),
         None => (name, false),
     };
-    preset(base)?;
     let mut all = Params::preset(base).ok()?;
     for kv in overrides.split(';').filter(|s| !s.is_empty()) {
         let (k, v) = kv.split_once('=')?;
-        all.set(&format!("nano.{k}"), v)
-            .unwrap_or_else(|e| panic!("{kv}: {e}"));
+        all.set(k, v).unwrap_or_else(|e| panic!("{kv}: {e}"));
     }
-    let mut p = all.nano;
+    let Params::Nano(mut p) = all else {
+        return None;
+    };
     p.model_dir = Some(models.to_path_buf());
     if rgb {
         p.channels = ChannelOrder::Rgb;
@@ -92,7 +92,7 @@ fn devset_mean_iou_per_preset() {
         let (mut total, mut frames, mut zero) = (0.0, 0usize, 0usize);
         // Sequences annotated with 4-point polygons (the rotated ones).
         let (mut rot_total, mut rot_frames) = (0.0, 0usize);
-        let mut times = rotrack::backbone::nano::StageTimes::default();
+        let mut times = rotrack::tracking::learned::StageTimes::default();
         let mut wall = 0.0;
         for seq in &seqs {
             let dir = data.join(seq);

@@ -6,12 +6,13 @@ mod backbone_common;
 
 use backbone_common::model_dir;
 use ndarray::Array3;
-use rotrack::backbone::nano::NanoTracker;
 use rotrack::backbone::network::Networks;
 use rotrack::geometry::RotatedRect;
 use rotrack::synth::{SynthConfig, generate};
 use rotrack::tracking::Tracker;
-use rotrack::tracking::nano::{AngleScoring, preset};
+use rotrack::tracking::learned::AngleScoring;
+use rotrack::tracking::learned::NanoTracker;
+use rotrack::tracking::learned::params::preset;
 
 fn pattern(side: usize, seed: usize) -> Array3<f32> {
     Array3::from_shape_fn((3, side, side), |(c, i, j)| {
@@ -43,14 +44,14 @@ fn second_lane_and_threads_give_identical_features() {
     assert_eq!(nets.lanes_mut().len(), 1);
 }
 
-/// Regions of `nano-dsr` (with `scales.passes = passes`, R scored by head passes: the most passes a
+/// Regions of `nano-dsr` (with `scale.passes = passes`, R scored by head passes: the most passes a
 /// frame can make, on every frame whatever the target's shape) over the first frames of the rotating synthetic sequence with `lanes` lanes,
 /// inside a rayon pool of `threads` threads.
 fn regions(dir: &std::path::Path, passes: bool, lanes: usize, threads: usize) -> Vec<RotatedRect> {
     let mut params = preset("nano-dsr").expect("preset exists");
     params.model_dir = Some(dir.to_path_buf());
     params.lanes = lanes;
-    params.scales.passes = passes;
+    params.scale.passes = passes;
     params.rotation.scoring = AngleScoring::Head;
     params.rotation.min_elongation = 1.0;
     let mut cfg = SynthConfig::rotating();

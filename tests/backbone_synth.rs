@@ -5,10 +5,10 @@ mod backbone_common;
 mod tracking_common;
 
 use backbone_common::model_dir;
-use rotrack::backbone::nano::NanoTracker;
 use rotrack::synth::{SynthConfig, generate};
 use rotrack::tracking::Tracker;
-use rotrack::tracking::nano::preset;
+use rotrack::tracking::learned::NanoTracker;
+use rotrack::tracking::learned::params::preset;
 use tracking_common::iou;
 
 /// Mean IoU (frames 1..) and mean absolute angle error (degrees) of `name` on `cfg`.

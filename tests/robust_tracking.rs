@@ -268,15 +268,18 @@ fn four_k_frames_small_and_large_target() {
 #[test]
 fn feature_grid_is_bounded_by_max_cells_for_any_target() {
     for preset in PRESETS {
-        let p = Params::preset(preset).expect("preset");
-        let f = &p.features;
+        let (f, window) = match Params::preset(preset).expect("preset") {
+            Params::Siamfc(s) => (s.features, s.window),
+            Params::Cfnet(c) => (c.features, c.window),
+            Params::Nano(_) => panic!("{preset} is not hand-crafted"),
+        };
         let cfg = FeatureConfig {
             fhog: f.fhog,
             grey: f.grey,
             colour: f.colour,
             cell: f.cell,
         };
-        let bound = p.window.max_cells.max(8);
+        let bound = window.max_cells.max(8);
         for (tw, th) in [
             (4.0, 4.0),
             (1.0, 1.0),
@@ -286,7 +289,7 @@ fn feature_grid_is_bounded_by_max_cells_for_any_target() {
             (1e6, 1e6),
         ] {
             let ex = HandCrafted::new(&cfg).expect("extractor");
-            let s = Sampler::new(Box::new(ex), tw, th, &p.window);
+            let s = Sampler::new(Box::new(ex), tw, th, &window);
             assert!(
                 s.gh >= 8 && s.gw >= 8,
                 "{preset} {tw}x{th}: grid {}x{} below the minimum",

@@ -148,7 +148,7 @@ fn scale_change_is_followed() {
     // must be brought back to the central window's energy, or the scale freezes).
     let pyramid = |name: &str| {
         let mut p = Params::preset(name).unwrap();
-        p.scale.feature_pyramid = true;
+        p.set("scale.feature_pyramid", "true").unwrap();
         p
     };
     let cases = ["cfnet-ds", "cfnet-dsr", "siamfc-ds", "siamfc-dsr"]
@@ -190,8 +190,8 @@ fn cfnet_with_turned_features_follows_a_spinning_target() {
     // window's (cells and orientation bins) instead of sampled.
     let seq = sequence(&SynthConfig::rotating());
     let mut params = Params::preset("cfnet-dsr").unwrap();
-    params.scale.feature_pyramid = true;
-    params.rotation.feature_turn = true;
+    params.set("scale.feature_pyramid", "true").unwrap();
+    params.set("rotation.feature_turn", "true").unwrap();
     let mut tracker = rotrack::tracking::build(&params).unwrap();
     tracker.initialize(&seq[0].0, seq[0].1).unwrap();
     let (mut ious, mut angs) = (0.0, 0.0);
@@ -215,7 +215,9 @@ fn rotation_penalty_holds_the_angle_back() {
     let seq = sequence(&SynthConfig::rotating());
     let run_with = |penalty: f64| {
         let mut params = Params::preset("siamfc-dsr").unwrap();
-        params.rotation.penalty = penalty;
+        params
+            .set("rotation.penalty", &penalty.to_string())
+            .unwrap();
         let mut tracker = build_with(&params, Box::new(GreyHog { cell: 4 })).unwrap();
         tracker.initialize(&seq[0].0, seq[0].1).unwrap();
         let mut turned = 0.0f64;

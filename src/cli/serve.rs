@@ -17,7 +17,7 @@ pub struct ServeArgs {
     /// Tracker preset.
     #[arg(long, default_value = "default")]
     pub preset: String,
-    /// Folder of the NanoTrack v2 ONNX files for the `nano*` presets (same as `--set nano.model_dir=DIR`).
+    /// Folder of the NanoTrack v2 ONNX files for the `nano*` presets (same as `--set model_dir=DIR`).
     #[arg(long, value_name = "DIR")]
     pub model: Option<PathBuf>,
     /// Override a tracker parameter (dotted key), repeatable.
@@ -73,7 +73,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<i32> {
     init_logging(&args)?;
     let mut params = Params::preset(&args.preset)?;
     if let Some(dir) = &args.model {
-        params.nano.model_dir = Some(dir.clone());
+        params.set_model_dir(dir);
     }
     for kv in &args.set {
         let (k, v) = kv

@@ -5,21 +5,87 @@ use crate::geometry::{Point, wrap_angle};
 use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
 
-/// Weights of displacement consistency (§III-C): how much of the previous motion is kept.
+/// D (§III-C): the measured centre is blended with the previous motion's direction and length.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default)]
 pub struct DisplacementParams {
-    /// Weight of the previous motion direction θ0 (paper 0.01, authors' code 0.105).
+    /// Apply D to the measured centre.
+    pub enabled: bool,
+    /// Weight of the previous motion direction θ0, 0..=1 (paper 0.01, authors' code 0.105).
     pub w_angle: f64,
-    /// Weight of the previous motion length d0 (paper 0.01, authors' code 0.202).
+    /// Weight of the previous motion length d0, 0..=1 (paper 0.01, authors' code 0.202).
     pub w_dist: f64,
 }
 
 impl Default for DisplacementParams {
     fn default() -> Self {
         Self {
+            enabled: true,
             w_angle: 0.105,
             w_dist: 0.202,
+        }
+    }
+}
+
+/// S (§III-D): the scales searched each frame and the Gaussian fusion of their response maps.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ScaleParams {
+    /// Number of scales searched each frame (odd counts are centred on the current size; 1 = no
+    /// scale search).
+    pub count: usize,
+    /// Ratio between neighbouring scales, > 1 (authors' code: 1.0375).
+    pub step: f64,
+    /// Multiplier of the peaks of the non-central scales, 0..=1 (authors' code: 0.9745).
+    pub penalty: f64,
+    /// σ of the Gaussian fusion of the scale maps, in scale-index units (authors' code: 0.4).
+    pub sigma: f64,
+}
+
+impl Default for ScaleParams {
+    fn default() -> Self {
+        Self {
+            count: 3,
+            step: 1.0375,
+            penalty: 0.9745,
+            sigma: 0.4,
+        }
+    }
+}
+
+/// R (§III-E, SiamFC variant): a bank of rotated templates; each frame the bank angles nearest the
+/// current angle compete, candidates are fused around the best of them, and the angle follows the
+/// winner with damping.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RotationParams {
+    /// Estimate the angle. Without R the initial angle is kept for the whole sequence.
+    pub enabled: bool,
+    /// Spacing of the template bank, degrees (authors' code: 10).
+    pub step_deg: f64,
+    /// The bank covers `−range_deg … +range_deg` around the initial angle (degrees, 180 = the
+    /// full circle).
+    pub range_deg: f64,
+    /// Bank angles nearest the current angle evaluated each frame (paper: 5).
+    pub per_frame: usize,
+    /// Candidates: Gaussian-fused maps centred on this many best angle maps (paper: 3).
+    pub candidates: usize,
+    /// σ of the angle-map fusion, in bank steps (authors' code: 1.27; 0 = the map alone).
+    pub sigma: f64,
+    /// Weight of the new angle, 0..=1: `angle = w·winner + (1−w)·previous` (authors' code: 0.3).
+    pub damping: f64,
+}
+
+impl Default for RotationParams {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            step_deg: 10.0,
+            range_deg: 60.0,
+            per_frame: 5,
+            candidates: 3,
+            sigma: 1.27,
+            damping: 0.3,
         }
     }
 }
@@ -92,6 +158,19 @@ impl Displacement {
         };
         self.centre = Some(out);
         out
+    }
+}
+
+/// D's step in a frame: applied to `measured`, or restarted there while the target is lost
+/// (`d` is `None` without D).
+pub fn displace(d: Option<&mut Displacement>, measured: Point, lost: bool) -> Point {
+    match (d, lost) {
+        (Some(d), false) => d.apply(measured),
+        (Some(d), true) => {
+            d.reset(measured);
+            measured
+        }
+        (None, _) => measured,
     }
 }
 
@@ -222,6 +301,56 @@ pub fn pick_candidate(candidates: &[(Point, f64)], previous: Point) -> usize {
     best.0
 }
 
+/// R's candidate step, with reusable buffers: the best-scoring angle maps (ties in angle order)
+/// each centre a Gaussian fusion of all the angle maps, the fused maps' peaks are the candidates,
+/// and the candidate with the best score per displacement wins ([`pick_candidate`]).
+#[derive(Debug, Clone, Default)]
+pub struct AngleCandidates {
+    /// Angle indices of the candidates, best score first.
+    pub order: Vec<usize>,
+    /// Each candidate's position and score, in `order`.
+    pub candidates: Vec<(Point, f64)>,
+    weights: Vec<f64>,
+}
+
+impl AngleCandidates {
+    /// Buffers for up to `angles` angle maps (no allocation below that).
+    pub fn with_capacity(angles: usize) -> Self {
+        Self {
+            order: Vec::with_capacity(angles),
+            candidates: Vec::with_capacity(angles),
+            weights: Vec::with_capacity(angles),
+        }
+    }
+
+    /// Ranks the `n` angle maps by `score`, keeps the best `keep` (at least one), and for each calls
+    /// `locate(angle, weights)` with the Gaussian weights (σ `sigma` in angle-index units)
+    /// centred on it, which fuses the maps and returns the fused peak's position and score.
+    /// Returns the position in [`order`](Self::order) of the candidate chosen from `previous`,
+    /// or `None` without angles.
+    pub fn choose(
+        &mut self,
+        n: usize,
+        score: impl Fn(usize) -> f64,
+        keep: usize,
+        sigma: f64,
+        previous: Point,
+        mut locate: impl FnMut(usize, &[f64]) -> (Point, f64),
+    ) -> Option<usize> {
+        self.order.clear();
+        self.order.extend(0..n);
+        self.order
+            .sort_unstable_by(|a, b| score(*b).total_cmp(&score(*a)).then(a.cmp(b)));
+        self.order.truncate(keep.max(1));
+        self.candidates.clear();
+        for &t in &self.order {
+            gaussian_weights_into(n, t as f64, sigma, &mut self.weights);
+            self.candidates.push(locate(t, &self.weights));
+        }
+        (!self.order.is_empty()).then(|| pick_candidate(&self.candidates, previous))
+    }
+}
+
 /// The weight (0..=1) of an angle update whose winner is entry `best` of `per_angle` (each entry
 /// `(winning scale, score)`, in angle order), from the peak's relative curvature over its
 /// neighbours, `(2c − l − r) / c` (one neighbour `n`: `2(c − n) / c`), divided by `sharpness`.
@@ -276,6 +405,7 @@ mod tests {
     #[test]
     fn constant_motion_is_kept_and_changes_are_damped() {
         let p = DisplacementParams {
+            enabled: true,
             w_angle: 0.5,
             w_dist: 0.5,
         };
@@ -293,6 +423,7 @@ mod tests {
     #[test]
     fn direction_blend_is_wrap_safe_at_pi() {
         let p = DisplacementParams {
+            enabled: true,
             w_angle: 0.5,
             w_dist: 0.0,
         };
@@ -316,6 +447,7 @@ mod tests {
     #[test]
     fn zero_motion_keeps_previous_direction_and_decays() {
         let p = DisplacementParams {
+            enabled: true,
             w_angle: 0.1,
             w_dist: 0.2,
         };

@@ -1,10 +1,11 @@
-//! The tracking core: the [`Tracker`] trait, its estimate type, parameters and presets, the two
-//! bases ([`cf`] CFNet-style, [`siamese`] SiamFC-style) and the D, S, R [`consistency`] pieces.
+//! The tracking core: the [`Tracker`] trait, its estimate type, parameters and presets, the
+//! tracker families ([`siamese`] SiamFC-style, [`cf`] CFNet-style, [`learned`] NanoTrack v2) and
+//! the D, S, R [`consistency`] pieces they share.
 
 pub mod cf;
 pub mod colour_model;
 pub mod consistency;
-pub mod nano;
+pub mod learned;
 pub mod ncc;
 pub mod params;
 pub mod redetect;
@@ -49,29 +50,27 @@ pub trait Tracker: Send {
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError>;
 }
 
-/// Builds the tracker that `params` describe with the given feature extractor.
+/// Builds the tracker that `params` describe with the given feature extractor (the learned
+/// family has its own networks and ignores it).
 pub fn build_with(
     params: &Params,
     extractor: Box<dyn FeatureExtractor>,
 ) -> Result<Box<dyn Tracker>, TrackError> {
-    match params.base {
-        params::Base::Cfnet => Ok(Box::new(cf::CfTracker::new(params, extractor))),
-        params::Base::Siamfc => Ok(Box::new(siamese::SiamTracker::new(params, extractor))),
-        params::Base::Nano => build_nano(params),
+    match params {
+        Params::Cfnet(p) => Ok(Box::new(cf::CfTracker::new(p, extractor))),
+        Params::Siamfc(p) => Ok(Box::new(siamese::SiamTracker::new(p, extractor))),
+        Params::Nano(p) => learned::build(p),
     }
-}
-
-/// The learned NanoTrack v2 tracker (`base = nano`).
-fn build_nano(params: &Params) -> Result<Box<dyn Tracker>, TrackError> {
-    crate::backbone::nano::build(&params.nano)
 }
 
 /// Builds the tracker that `params` describe, with the hand-crafted features they name.
 pub fn build(params: &Params) -> Result<Box<dyn Tracker>, TrackError> {
-    if params.base == params::Base::Nano {
-        return build_nano(params);
-    }
-    let extractor = crate::features::HandCrafted::new(&params.features)
+    let features = match params {
+        Params::Cfnet(p) => &p.features,
+        Params::Siamfc(p) => &p.features,
+        Params::Nano(p) => return learned::build(p),
+    };
+    let extractor = crate::features::HandCrafted::new(features)
         .map_err(|e| TrackError::Unavailable(e.to_string()))?;
     build_with(params, Box::new(extractor))
 }

@@ -163,7 +163,8 @@ impl TrackerFactory for ParamsFactory {
 
 /// Applies TraX properties to tracker parameters. Rule (see `protocol/README.md`):
 /// `trax.*` and `vot.*` keys are ignored; `rotrack.<key>` sets `<key>`; a key whose first dotted
-/// segment is a parameter or parameter section (e.g. `base`) is set; every other key is ignored.
+/// segment is a parameter or parameter section of the tracker's family (e.g. `rotation`) is set;
+/// every other key is ignored.
 /// A key that is set but unknown, or has a bad value, is an error naming the valid keys.
 pub fn apply_properties(params: &mut Params, props: &[(String, String)]) -> Result<(), ParamError> {
     let keys = params.keys();
@@ -651,20 +652,26 @@ mod tests {
         )
         .unwrap();
         assert_eq!(p, Params::default());
-        apply_properties(&mut p, &props(&[("base", "siamfc")])).unwrap();
-        assert_eq!(p.base, crate::tracking::params::Base::Siamfc);
-        apply_properties(&mut p, &props(&[("rotrack.base", "cfnet")])).unwrap();
-        assert_eq!(p.base, crate::tracking::params::Base::Cfnet);
+        apply_properties(&mut p, &props(&[("rotation.step_deg", "6")])).unwrap();
+        apply_properties(&mut p, &props(&[("rotrack.scale.count", "5")])).unwrap();
+        let mut want = Params::default();
+        want.set("rotation.step_deg", "6").unwrap();
+        want.set("scale.count", "5").unwrap();
+        assert_eq!(p, want);
         assert!(matches!(
             apply_properties(&mut p, &props(&[("rotrack.nosuch", "1")])),
             Err(ParamError::UnknownKey { .. })
         ));
         assert!(matches!(
-            apply_properties(&mut p, &props(&[("base.x", "1")])),
+            apply_properties(&mut p, &props(&[("rotrack.base", "cfnet")])),
             Err(ParamError::UnknownKey { .. })
         ));
         assert!(matches!(
-            apply_properties(&mut p, &props(&[("base", "sideways")])),
+            apply_properties(&mut p, &props(&[("rotation.x", "1")])),
+            Err(ParamError::UnknownKey { .. })
+        ));
+        assert!(matches!(
+            apply_properties(&mut p, &props(&[("rotation.step_deg", "sideways")])),
             Err(ParamError::BadValue { .. })
         ));
     }

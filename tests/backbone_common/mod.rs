@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use rotrack::backbone::nano::resolve_model_dir;
+use rotrack::tracking::learned::resolve_model_dir;
 
 /// The NanoTrack v2 folder from `ROTRACK_MODELS` (else `../shared/models` beside the crate).
 /// Panics with a clear message when the files are absent: the tests calling it are ignored by

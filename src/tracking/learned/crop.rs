@@ -1,8 +1,8 @@
 //! Square, optionally rotated context crops for the networks: bilinear sampling, a constant
 //! per-channel fill outside the frame, and the channel order the networks expect.
 
+use super::params::ChannelOrder;
 use crate::imaging::warp::{self, Border, Warp};
-use crate::tracking::nano::ChannelOrder;
 use ndarray::{Array3, ArrayView3};
 
 /// Per-channel mean of a frame (RGB order; a grey frame gives its mean three times).

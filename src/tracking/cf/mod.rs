@@ -2,7 +2,7 @@
 //! features in the target's rotated frame, updated by a rolling average, with S, D and the CFNet
 //! variant of R (the current sampling rotated by `[−ζ, 0, +ζ]` each frame).
 //!
-//! Each (rotation, scale) sample is a [`Lane`] with its own sampler and buffers; the lanes of a
+//! Each (rotation, scale) sample is a [`Sample`] with its own sampler and buffers; the lanes of a
 //! round run in parallel on rayon's current pool and the best one is picked afterwards in a fixed
 //! order, so the result does not depend on the number of threads. The training sample (the winning
 //! window's features moved onto the new estimate, or with `filter.reuse_search` off a window
@@ -10,12 +10,12 @@
 //! windows (the filter that answers is the same as with immediate training). With
 //! `scale.feature_pyramid` only the central scale of each rotation is extracted and the other
 //! scales resample its features, their responses brought to the energy of the central window.
+pub mod params;
 
 use ndarray::{Array2, Array3};
 use rayon::prelude::*;
 
-use super::consistency::{Displacement, DisplacementParams, fuse_slices, gaussian_weights_into};
-use super::params::Params;
+use super::consistency::{Displacement, displace, fuse_slices, gaussian_weights_into};
 use super::redetect::WideSearch;
 use super::sampling::{
     FeatureTurn, Resampler, Sampler, check_frame, clamp_to_frame, scale_factors,
@@ -25,11 +25,12 @@ use crate::features::FeatureExtractor;
 use crate::fourier::{C32, CorrelationFilter, find_peak, gaussian_label, hann2, shift_ramp};
 use crate::geometry::{Point, RotatedRect, wrap_angle};
 use crate::imaging::Planar;
+pub use params::CfParams;
 
 /// Everything that depends on the target: buffers are sized once at initialisation.
 struct State {
     /// One lane per (rotation, scale), rotation-major.
-    lanes: Vec<Lane>,
+    samples: Vec<Sample>,
     window: Vec<f32>,
     filter: CorrelationFilter,
     /// Samples the training window; `pending` says what it holds of the last frame's training
@@ -72,7 +73,7 @@ enum Pending {
 }
 
 /// One search sample: its sampler, spectra, response map and penalised peak.
-struct Lane {
+struct Sample {
     sampler: Sampler,
     /// Index of the lane's rotation, the rotation itself and the lane's scale factor.
     row: usize,
@@ -101,7 +102,7 @@ struct Search<'a> {
     scale: f64,
 }
 
-impl Lane {
+impl Sample {
     fn new(
         sampler: Sampler,
         (row, rotation): (usize, f64),
@@ -166,14 +167,14 @@ impl Lane {
 
 /// The CFNet-style tracker (presets `cfnet*` and `default`).
 pub struct CfTracker {
-    params: Params,
+    params: CfParams,
     extractor: Option<Box<dyn FeatureExtractor>>,
     state: Option<State>,
 }
 
 impl CfTracker {
     /// A tracker with the given parameters and feature extractor.
-    pub fn new(params: &Params, extractor: Box<dyn FeatureExtractor>) -> Self {
+    pub fn new(params: &CfParams, extractor: Box<dyn FeatureExtractor>) -> Self {
         Self {
             params: params.clone(),
             extractor: Some(extractor),
@@ -192,15 +193,36 @@ impl CfTracker {
     }
 }
 
-/// Runs the lanes `k` with `pick(k)` (in parallel), then keeps the best penalised peak among them
-/// in lane order, preferring the unrotated sampling on ties. A training sample left by the last
-/// frame is learnt first, beside the extraction of the search windows.
+/// Runs the samples `k` with `pick(k)` (in parallel), then keeps the best penalised peak among
+/// them in sample order, preferring the unrotated sampling on ties. A training sample left by the
+/// last frame is learnt first, beside the extraction of the search windows.
 fn evaluate(
     st: &mut State,
-    p: &Params,
+    p: &CfParams,
     frame: &Planar,
     pick: impl Fn(usize) -> bool + Sync,
     best: &mut Option<(usize, f64)>,
+) {
+    train_and_extract(st, p, frame, &pick);
+    derive_and_respond(st, p, &pick);
+    if p.scale.feature_pyramid {
+        match_derived_energy(st, &pick);
+    }
+    for (k, s) in st.samples.iter().enumerate().filter(|(k, _)| pick(*k)) {
+        if best.is_none_or(|b| s.score > b.1 || (s.score == b.1 && s.rotation == 0.0)) {
+            *best = Some((k, s.score));
+        }
+    }
+}
+
+/// Learns the last frame's training sample beside the extraction of the picked search windows.
+/// With the feature pyramid only the central scale of each rotation samples the frame (of the
+/// unturned rotation only, when the others are turned from it).
+fn train_and_extract(
+    st: &mut State,
+    p: &CfParams,
+    frame: &Planar,
+    pick: &(impl Fn(usize) -> bool + Sync),
 ) {
     let search = Search {
         frame,
@@ -208,10 +230,8 @@ fn evaluate(
         angle: st.angle,
         scale: st.scale,
     };
-    // With the feature pyramid only the central scale of each rotation samples the frame (of the
-    // unturned rotation only, when the others are turned from it).
     let pyramid = p.scale.feature_pyramid;
-    let samples = |k: usize, lane: &Lane| pick(k) && !lane.derived(pyramid);
+    let samples = |k: usize, s: &Sample| pick(k) && !s.derived(pyramid);
     let pending = std::mem::replace(&mut st.pending, Pending::Nothing);
     let (trainer, spectra, filter, window, ramp) = (
         &mut st.trainer,
@@ -240,53 +260,62 @@ fn evaluate(
             filter.train(spectra, p.filter.learning_rate);
         },
         || {
-            st.lanes
+            st.samples
                 .par_iter_mut()
                 .enumerate()
-                .filter(|(k, lane)| samples(*k, lane))
-                .for_each(|(_, lane)| {
-                    lane.extract(&search);
-                    lane.transform(window);
+                .filter(|(k, s)| samples(*k, s))
+                .for_each(|(_, s)| {
+                    s.extract(&search);
+                    s.transform(window);
                 })
         },
     );
     if pyramid {
-        for (_, lane) in st.lanes.iter().enumerate().filter(|(k, l)| samples(*k, l)) {
-            st.central[lane.row].assign(lane.sampler.last_features());
+        for (_, s) in st
+            .samples
+            .iter()
+            .enumerate()
+            .filter(|(k, s)| samples(*k, s))
+        {
+            st.central[s.row].assign(s.sampler.last_features());
         }
     }
-    let (central, filter, penalty, zero) = (&st.central, &st.filter, p.scale.penalty, st.zero_row);
-    st.lanes
+}
+
+/// The picked samples' responses; derived ones (turned, or resampled from their rotation's
+/// central scale) get their features first.
+fn derive_and_respond(st: &mut State, p: &CfParams, pick: &(impl Fn(usize) -> bool + Sync)) {
+    let pyramid = p.scale.feature_pyramid;
+    let (central, filter, window) = (&st.central, &st.filter, &st.window);
+    let (penalty, zero) = (p.scale.search.penalty, st.zero_row);
+    st.samples
         .par_iter_mut()
         .enumerate()
         .filter(|(k, _)| pick(*k))
-        .for_each(|(_, lane)| {
-            if let Some(turn) = &mut lane.turn {
-                turn.apply(&central[zero], lane.sampler.features_mut());
-            } else if pyramid && lane.penalised {
-                lane.resampler
-                    .apply(&central[lane.row], lane.sampler.features_mut());
+        .for_each(|(_, s)| {
+            if let Some(turn) = &mut s.turn {
+                turn.apply(&central[zero], s.sampler.features_mut());
+            } else if pyramid && s.penalised {
+                s.resampler.apply(&central[s.row], s.sampler.features_mut());
             }
-            // Sampled lanes were transformed in the extraction round.
-            if lane.derived(pyramid) {
-                lane.transform(window);
+            // Sampled ones were transformed in the extraction round.
+            if s.derived(pyramid) {
+                s.transform(window);
             }
-            lane.respond(filter, penalty)
+            s.respond(filter, penalty)
         });
-    // Resampling blurs the grid, which lowers a linear filter's response: a derived lane's
-    // response is brought to the energy of the features it was derived from.
+}
+
+/// Resampling blurs the grid, which lowers a linear filter's response: a derived sample's
+/// response is brought to the energy of the features it was derived from.
+fn match_derived_energy(st: &mut State, pick: &impl Fn(usize) -> bool) {
     let ns = st.scales.len();
-    for k in 0..st.lanes.len() {
-        let lane = &st.lanes[k];
-        let from = if lane.turn.is_some() { zero } else { lane.row };
-        let (source, own) = (st.lanes[from * ns + ns / 2].energy, lane.energy);
-        if pick(k) && lane.derived(pyramid) && own > 0.0 {
-            st.lanes[k].rescale((source / own).sqrt());
-        }
-    }
-    for (k, lane) in st.lanes.iter().enumerate().filter(|(k, _)| pick(*k)) {
-        if best.is_none_or(|b| lane.score > b.1 || (lane.score == b.1 && lane.rotation == 0.0)) {
-            *best = Some((k, lane.score));
+    for k in 0..st.samples.len() {
+        let s = &st.samples[k];
+        let from = if s.turn.is_some() { st.zero_row } else { s.row };
+        let (source, own) = (st.samples[from * ns + ns / 2].energy, s.energy);
+        if pick(k) && s.derived(true) && own > 0.0 {
+            st.samples[k].rescale((source / own).sqrt());
         }
     }
 }
@@ -327,7 +356,7 @@ impl Tracker for CfTracker {
         let rotations = self.rotations();
         let turned = p.scale.feature_pyramid && p.rotation.feature_turn;
         let zero_row = rotations.iter().position(|&r| r == 0.0).unwrap_or(0);
-        let scales = scale_factors(p.scale.count, p.scale.step);
+        let scales = scale_factors(p.scale.search.count, p.scale.search.step);
         let mid = scales.len() / 2;
         let samplers: Vec<Sampler> = (0..rotations.len() * scales.len())
             .map(|_| sampler.duplicate())
@@ -338,21 +367,18 @@ impl Tracker for CfTracker {
                 .enumerate()
                 .map(move |(si, &f)| ((ri, r), si, f))
         });
-        let lanes = samplers
+        let samples = samplers
             .into_iter()
             .zip(pairs)
-            .map(|(s, (r, si, f))| Lane::new(s, r, f, si != mid, turned))
+            .map(|(s, (r, si, f))| Sample::new(s, r, f, si != mid, turned))
             .collect();
         let displacement = p.displacement.enabled.then(|| {
-            let mut d = Displacement::new(DisplacementParams {
-                w_angle: p.displacement.w_angle,
-                w_dist: p.displacement.w_dist,
-            });
+            let mut d = Displacement::new(p.displacement);
             d.reset(centre);
             d
         });
         self.state = Some(State {
-            lanes,
+            samples,
             window,
             filter,
             trainer: sampler,
@@ -386,92 +412,29 @@ impl Tracker for CfTracker {
             .state
             .as_mut()
             .ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
-        let (nr, ns, mid) = (st.rotations.len(), st.scales.len(), st.scales.len() / 2);
-        let Some((gh, gw)) = st.lanes.first().map(|l| (l.sampler.gh, l.sampler.gw)) else {
-            return Err(TrackError::Unavailable("no search lane".into()));
-        };
-        // Responses per (rotation, scale): every pair, or (fast) the rotations at the current scale and
-        // then the scales at the winning rotation. The best penalised peak wins.
-        let fast = p.rotation.scales_at_best_only && nr > 1;
-        let mut best: Option<(usize, f64)> = None;
-        evaluate(st, p, frame, |k| !fast || k % ns == mid, &mut best);
-        if let (true, Some((k, _))) = (fast, best) {
-            let row = k / ns;
-            evaluate(st, p, frame, |j| j / ns == row && j % ns != mid, &mut best);
-        }
-        let Some((k, _)) = best else {
-            return Err(TrackError::Unavailable("no response".into()));
-        };
-        let (ri, si) = (k / ns, k % ns);
-        let scales = &st.scales;
-        let rotation = st.rotations[ri];
-        let row = &st.lanes[ri * ns..(ri + 1) * ns];
-        let map: &[f32] = if p.scale.consistency && ns > 1 {
-            gaussian_weights_into(ns, si as f64, p.scale.sigma, &mut st.weights);
-            fuse_slices(row.iter().map(|l| &l.map[..]), &st.weights, &mut st.fused);
-            st.fused.as_slice().unwrap_or(&row[si].map)
-        } else {
-            &row[si].map
-        };
-        let peak = find_peak(map, gh, gw);
-        // The filter is trained towards a response of 1 at the target: its peak is the confidence.
-        // (The peak-to-sidelobe ratio stays high on a background without the target: the learnt
-        // context still answers.)
-        let confidence = f64::from(peak.value);
+        let k = search(st, p, frame)?;
+        let (measured, confidence) = locate(st, p, k)?;
         let lost = confidence < p.lost.threshold;
-        let (dy, dx) = peak.shift(gh, gw);
-        let (ox, oy) =
-            st.lanes[k]
-                .sampler
-                .to_frame(dy, dx, st.angle + rotation, st.scale * scales[si]);
-        let mut measured = Point::new(st.centre.x + ox, st.centre.y + oy);
-        if let (true, Some(wide)) = (lost, &mut st.wide) {
-            wide.load_filter(&mut st.lanes[0].sampler, &st.filter);
-            if let Some(found) = wide.search(
-                frame,
-                st.centre,
-                st.angle,
-                st.scale,
-                measured,
-                p.lost.margin,
-            ) {
-                measured = found;
+        let measured = match (lost, &mut st.wide) {
+            (true, Some(wide)) => {
+                wide.load_filter(&mut st.samples[0].sampler, &st.filter);
+                wide.search(
+                    frame,
+                    st.centre,
+                    st.angle,
+                    st.scale,
+                    measured,
+                    p.lost.margin,
+                )
+                .unwrap_or(measured)
             }
-        }
-        let centre = match (&mut st.displacement, lost) {
-            (Some(d), false) => d.apply(measured),
-            (Some(d), true) => {
-                d.reset(measured);
-                measured
-            }
-            (None, _) => measured,
+            _ => measured,
         };
+        let centre = displace(st.displacement.as_mut(), measured, lost);
         let previous = st.centre;
         st.centre = clamp_to_frame(centre, frame);
         if !lost {
-            // The new centre in the winning sample's grid cells.
-            let (dy, dx) = st.lanes[k].sampler.from_frame(
-                st.centre.x - previous.x,
-                st.centre.y - previous.y,
-                st.angle + rotation,
-                st.scale * scales[si],
-            );
-            st.angle = wrap_angle(st.angle + rotation);
-            let lr = p.scale.learning_rate;
-            st.scale = (st.scale * ((1.0 - lr) + lr * scales[si])).clamp(p.scale.min, p.scale.max);
-            if p.filter.reuse_search && dy.abs() <= (gh / 8) as f64 && dx.abs() <= (gw / 8) as f64 {
-                let (ry, rx) = (dy.round(), dx.round());
-                roll(
-                    st.lanes[k].sampler.last_features(),
-                    (ry as isize, rx as isize),
-                    st.trainer.features_mut(),
-                );
-                st.pending = Pending::Features(ry - dy, rx - dx);
-            } else {
-                st.trainer
-                    .sample_patch(frame, st.centre, st.angle, st.scale);
-                st.pending = Pending::Patch;
-            }
+            learn(st, p, frame, k, previous);
         }
         let region = RotatedRect::new(
             st.centre.x,
@@ -485,6 +448,85 @@ impl Tracker for CfTracker {
             confidence,
             lost,
         })
+    }
+}
+
+/// The responses per (rotation, scale): every pair, or (`rotation.scales_at_best_only`) the
+/// rotations at the current scale and then the scales at the winning rotation. Returns the
+/// sample with the best penalised peak.
+fn search(st: &mut State, p: &CfParams, frame: &Planar) -> Result<usize, TrackError> {
+    let (nr, ns) = (st.rotations.len(), st.scales.len());
+    let mid = ns / 2;
+    let fast = p.rotation.scales_at_best_only && nr > 1;
+    let mut best: Option<(usize, f64)> = None;
+    evaluate(st, p, frame, |k| !fast || k % ns == mid, &mut best);
+    if let (true, Some((k, _))) = (fast, best) {
+        let row = k / ns;
+        evaluate(st, p, frame, |j| j / ns == row && j % ns != mid, &mut best);
+    }
+    best.map(|(k, _)| k)
+        .ok_or_else(|| TrackError::Unavailable("no response".into()))
+}
+
+/// The measured centre from the winning sample `k`'s map (S: fused over its rotation's scales)
+/// and the confidence, the map's peak: the filter is trained towards a response of 1 at the
+/// target (the peak-to-sidelobe ratio stays high on a background without the target: the learnt
+/// context still answers).
+fn locate(st: &mut State, p: &CfParams, k: usize) -> Result<(Point, f64), TrackError> {
+    let Some((gh, gw)) = st.samples.first().map(|s| (s.sampler.gh, s.sampler.gw)) else {
+        return Err(TrackError::Unavailable("no search sample".into()));
+    };
+    let ns = st.scales.len();
+    let (ri, si) = (k / ns, k % ns);
+    let row = &st.samples[ri * ns..(ri + 1) * ns];
+    let map: &[f32] = if p.scale.consistency && ns > 1 {
+        gaussian_weights_into(ns, si as f64, p.scale.search.sigma, &mut st.weights);
+        fuse_slices(row.iter().map(|s| &s.map[..]), &st.weights, &mut st.fused);
+        st.fused.as_slice().unwrap_or(&row[si].map)
+    } else {
+        &row[si].map
+    };
+    let peak = find_peak(map, gh, gw);
+    let (dy, dx) = peak.shift(gh, gw);
+    let (ox, oy) = st.samples[k].sampler.to_frame(
+        dy,
+        dx,
+        st.angle + st.rotations[ri],
+        st.scale * st.scales[si],
+    );
+    let measured = Point::new(st.centre.x + ox, st.centre.y + oy);
+    Ok((measured, f64::from(peak.value)))
+}
+
+/// The angle and scale follow the winning sample `k`; the next training sample is its features
+/// moved onto the new centre (`filter.reuse_search`, small moves) or a patch sampled there.
+fn learn(st: &mut State, p: &CfParams, frame: &Planar, k: usize, previous: Point) {
+    let ns = st.scales.len();
+    let (ri, si) = (k / ns, k % ns);
+    let (rotation, factor) = (st.rotations[ri], st.scales[si]);
+    let (gh, gw) = (st.trainer.gh, st.trainer.gw);
+    // The new centre in the winning sample's grid cells.
+    let (dy, dx) = st.samples[k].sampler.from_frame(
+        st.centre.x - previous.x,
+        st.centre.y - previous.y,
+        st.angle + rotation,
+        st.scale * factor,
+    );
+    st.angle = wrap_angle(st.angle + rotation);
+    let lr = p.scale.learning_rate;
+    st.scale = (st.scale * ((1.0 - lr) + lr * factor)).clamp(p.scale.min, p.scale.max);
+    if p.filter.reuse_search && dy.abs() <= (gh / 8) as f64 && dx.abs() <= (gw / 8) as f64 {
+        let (ry, rx) = (dy.round(), dx.round());
+        roll(
+            st.samples[k].sampler.last_features(),
+            (ry as isize, rx as isize),
+            st.trainer.features_mut(),
+        );
+        st.pending = Pending::Features(ry - dy, rx - dx);
+    } else {
+        st.trainer
+            .sample_patch(frame, st.centre, st.angle, st.scale);
+        st.pending = Pending::Patch;
     }
 }
 
