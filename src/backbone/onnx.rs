@@ -1,24 +1,29 @@
 //! Reads the parts of an ONNX file the NanoTrack networks need: nodes, attributes, initializers
-//! and the graph's input and output names, decoded by hand from the protobuf wire format.
+//! and the graph's input and output names, decoded with prost ([`proto`]) and checked here.
+
+mod proto;
 
 use std::path::{Path, PathBuf};
 
-/// Largest protobuf field number (2^29 − 1).
-const MAX_FIELD_NUMBER: u64 = (1 << 29) - 1;
+use bytes::Bytes;
+use prost::Message;
 
 /// `TensorProto.DataType` values this reader decodes.
-const DT_FLOAT: i64 = 1;
-const DT_INT32: i64 = 6;
-const DT_INT64: i64 = 7;
+const DT_FLOAT: i32 = 1;
+const DT_INT32: i32 = 6;
+const DT_INT64: i32 = 7;
+
+/// `TensorProto.DataLocation` of data kept in another file.
+const DL_EXTERNAL: i32 = 1;
 
 /// `AttributeProto.AttributeType` values this reader decodes.
-const AT_UNDEFINED: i64 = 0;
-const AT_FLOAT: i64 = 1;
-const AT_INT: i64 = 2;
-const AT_STRING: i64 = 3;
-const AT_TENSOR: i64 = 4;
-const AT_FLOATS: i64 = 6;
-const AT_INTS: i64 = 7;
+const AT_UNDEFINED: i32 = 0;
+const AT_FLOAT: i32 = 1;
+const AT_INT: i32 = 2;
+const AT_STRING: i32 = 3;
+const AT_TENSOR: i32 = 4;
+const AT_FLOATS: i32 = 6;
+const AT_INTS: i32 = 7;
 
 /// The element values of a tensor, in row-major order.
 #[derive(Debug, Clone, PartialEq)]
@@ -151,84 +156,10 @@ pub enum OnnxError {
         /// The underlying error.
         source: std::io::Error,
     },
-    /// The input ends inside a value.
-    #[error(
-        "truncated input at byte offset {offset}: {what} needs {needed} bytes, {available} left"
-    )]
-    Truncated {
-        /// Absolute offset where the value starts.
-        offset: usize,
-        /// What was being read.
-        what: &'static str,
-        /// Bytes the value needs.
-        needed: u64,
-        /// Bytes left in the enclosing message.
-        available: usize,
-    },
-    /// A varint runs past 10 bytes or past 64 bits.
-    #[error("varint at byte offset {offset} is longer than 10 bytes or overflows 64 bits")]
-    VarintTooLong {
-        /// Absolute offset where the varint starts.
-        offset: usize,
-    },
-    /// A field key has a field number outside 1..=2^29−1.
-    #[error("invalid field number {field} at byte offset {offset}")]
-    BadFieldNumber {
-        /// Absolute offset of the key.
-        offset: usize,
-        /// The decoded field number.
-        field: u64,
-    },
-    /// A field key has a wire type this reader cannot skip (groups, 6, 7).
-    #[error("unsupported wire type {wire_type} ({}) of field {field} at byte offset {offset}", wire_name(*.wire_type))]
-    BadWireType {
-        /// Absolute offset of the key.
-        offset: usize,
-        /// The field number.
-        field: u64,
-        /// The wire type.
-        wire_type: u8,
-    },
-    /// A known field is encoded with a wire type its declared type does not allow.
-    #[error("{message}.{field} at byte offset {offset} has wire type {got} ({}), expected {expected}", wire_name(*.got))]
-    WrongWireType {
-        /// Absolute offset of the key.
-        offset: usize,
-        /// The message type, e.g. `NodeProto`.
-        message: &'static str,
-        /// The field name.
-        field: &'static str,
-        /// The wire type found.
-        got: u8,
-        /// The wire types allowed.
-        expected: &'static str,
-    },
-    /// A string field is not valid UTF-8.
-    #[error("{message}.{field} at byte offset {offset} is not valid UTF-8")]
-    BadUtf8 {
-        /// Absolute offset of the string's bytes.
-        offset: usize,
-        /// The message type.
-        message: &'static str,
-        /// The field name.
-        field: &'static str,
-    },
-    /// A packed fixed-size list's length is not a multiple of the element size.
-    #[error(
-        "packed {message}.{field} at byte offset {offset} has {len} bytes, not a multiple of {size}"
-    )]
-    BadPackedLength {
-        /// Absolute offset of the list's bytes.
-        offset: usize,
-        /// The message type.
-        message: &'static str,
-        /// The field name.
-        field: &'static str,
-        /// The list's byte length.
-        len: usize,
-        /// The element size in bytes.
-        size: usize,
-    },
+    /// The bytes are not a well-formed protobuf `ModelProto` (truncated, corrupted, not ONNX):
+    /// prost's message names the field being decoded and what was wrong.
+    #[error("not a readable ONNX model: {0}")]
+    Decode(#[from] prost::DecodeError),
     /// A tensor's element type is not FLOAT, INT32 or INT64.
     #[error("tensor '{tensor}' has unsupported data type {data_type} ({})", data_type_name(*.data_type))]
     UnsupportedDataType {
@@ -322,539 +253,206 @@ pub fn read_model(path: &Path) -> Result<Graph> {
         path: path.to_path_buf(),
         source,
     })?;
-    parse_model(&bytes)
+    parse_model(Bytes::from(bytes))
 }
 
 /// Decodes a serialized `ModelProto` and returns its graph's nodes, initializers, inputs and
-/// outputs. Other fields are skipped. Never panics: malformed input gives an error.
-pub fn parse_model(bytes: &[u8]) -> Result<Graph> {
-    let mut r = Reader::new(bytes, 0);
-    let mut graph: Option<Graph> = None;
-    while let Some(f) = r.next_field()? {
-        if f.number == 7 {
-            // A repeated singular message field merges: its lists concatenate.
-            let sub = f.message("ModelProto", "graph")?;
-            parse_graph(sub, graph.get_or_insert_with(Graph::default))?;
-        }
-    }
-    graph.ok_or(OnnxError::MissingGraph)
-}
-
-fn parse_graph(mut r: Reader<'_>, g: &mut Graph) -> Result<()> {
-    const M: &str = "GraphProto";
-    while let Some(f) = r.next_field()? {
-        match f.number {
-            1 => g.nodes.push(parse_node(f.message(M, "node")?)?),
-            5 => g
-                .initializers
-                .push(parse_tensor(f.message(M, "initializer")?)?),
-            11 => g.inputs.push(parse_value_info(f.message(M, "input")?)?),
-            12 => g.outputs.push(parse_value_info(f.message(M, "output")?)?),
-            _ => {}
-        }
-    }
-    Ok(())
-}
-
-fn parse_value_info(mut r: Reader<'_>) -> Result<String> {
-    let mut name = String::new();
-    while let Some(f) = r.next_field()? {
-        if f.number == 1 {
-            name = f.string("ValueInfoProto", "name")?;
-        }
-    }
-    Ok(name)
-}
-
-fn parse_node(mut r: Reader<'_>) -> Result<Node> {
-    const M: &str = "NodeProto";
-    let mut node = Node {
-        name: String::new(),
-        op: String::new(),
-        domain: String::new(),
-        inputs: Vec::new(),
-        outputs: Vec::new(),
-        attrs: Vec::new(),
+/// outputs; other fields are skipped, and tensors' `raw_data` is borrowed from `bytes` until it
+/// is converted. Never panics: malformed input gives an error.
+pub fn parse_model(bytes: Bytes) -> Result<Graph> {
+    let graph = proto::ModelProto::decode(bytes)?
+        .graph
+        .ok_or(OnnxError::MissingGraph)?;
+    let names = |values: Vec<proto::ValueInfoProto>| -> Vec<String> {
+        values
+            .into_iter()
+            .map(|v| v.name.unwrap_or_default())
+            .collect()
     };
-    while let Some(f) = r.next_field()? {
-        match f.number {
-            1 => node.inputs.push(f.string(M, "input")?),
-            2 => node.outputs.push(f.string(M, "output")?),
-            3 => node.name = f.string(M, "name")?,
-            4 => node.op = f.string(M, "op_type")?,
-            5 => node.attrs.push(parse_attr(f.message(M, "attribute")?)?),
-            7 => node.domain = f.string(M, "domain")?,
-            _ => {}
-        }
-    }
-    Ok(node)
+    Ok(Graph {
+        nodes: graph.node.into_iter().map(node).collect::<Result<_>>()?,
+        initializers: graph
+            .initializer
+            .into_iter()
+            .map(tensor)
+            .collect::<Result<_>>()?,
+        inputs: names(graph.input),
+        outputs: names(graph.output),
+    })
 }
 
-fn parse_attr(mut r: Reader<'_>) -> Result<(String, Attr)> {
-    const M: &str = "AttributeProto";
-    let mut name = String::new();
-    let mut attr_type: Option<i64> = None;
-    let mut f_val: Option<f32> = None;
-    let mut i_val: Option<i64> = None;
-    let mut s_val: Option<&[u8]> = None;
-    let mut t_val: Option<Reader<'_>> = None;
-    let mut floats: Option<Vec<f32>> = None;
-    let mut ints: Option<Vec<i64>> = None;
-    while let Some(f) = r.next_field()? {
-        match f.number {
-            1 => name = f.string(M, "name")?,
-            2 => f_val = Some(f.float(M, "f")?),
-            3 => i_val = Some(f.varint(M, "i")? as i64),
-            4 => s_val = Some(f.bytes(M, "s")?.0),
-            5 => t_val = Some(f.message(M, "t")?),
-            7 => push_floats(&f, M, "floats", floats.get_or_insert_with(Vec::new))?,
-            8 => push_ints(&f, M, "ints", ints.get_or_insert_with(Vec::new))?,
-            20 => attr_type = Some(f.varint(M, "type")? as i64),
-            _ => {}
-        }
-    }
-    // IR 0.0.1 files have no `type`: fall back to whichever value field is present.
-    let kind = match attr_type {
-        Some(k) if k != AT_UNDEFINED => k,
-        _ if f_val.is_some() => AT_FLOAT,
-        _ if i_val.is_some() => AT_INT,
-        _ if s_val.is_some() => AT_STRING,
-        _ if t_val.is_some() => AT_TENSOR,
-        _ if floats.is_some() => AT_FLOATS,
-        _ if ints.is_some() => AT_INTS,
-        _ => {
-            return Err(OnnxError::MissingAttributeValue {
-                name,
-                attr_type: AT_UNDEFINED,
-            });
-        }
+fn node(n: proto::NodeProto) -> Result<Node> {
+    Ok(Node {
+        name: n.name.unwrap_or_default(),
+        op: n.op_type.unwrap_or_default(),
+        domain: n.domain.unwrap_or_default(),
+        inputs: n.input,
+        outputs: n.output,
+        attrs: n.attribute.into_iter().map(attr).collect::<Result<_>>()?,
+    })
+}
+
+/// The attribute type of an IR 0.0.1 attribute, which has no `type`: that of whichever value
+/// field is present.
+fn untyped_kind(a: &proto::AttributeProto) -> Option<i32> {
+    [
+        (a.f.is_some(), AT_FLOAT),
+        (a.i.is_some(), AT_INT),
+        (a.s.is_some(), AT_STRING),
+        (a.t.is_some(), AT_TENSOR),
+        (!a.floats.is_empty(), AT_FLOATS),
+        (!a.ints.is_empty(), AT_INTS),
+    ]
+    .into_iter()
+    .find_map(|(present, kind)| present.then_some(kind))
+}
+
+fn attr(a: proto::AttributeProto) -> Result<(String, Attr)> {
+    let kind = match a.r#type {
+        Some(k) if k != AT_UNDEFINED => Some(k),
+        _ => untyped_kind(&a),
+    };
+    let name = a.name.unwrap_or_default();
+    let Some(kind) = kind else {
+        return Err(OnnxError::MissingAttributeValue {
+            name,
+            attr_type: AT_UNDEFINED.into(),
+        });
     };
     // Absent scalar and list fields take their protobuf defaults (0, empty).
-    let attr = match kind {
-        AT_FLOAT => Attr::Float(f_val.unwrap_or(0.0)),
-        AT_INT => Attr::Int(i_val.unwrap_or(0)),
-        AT_STRING => Attr::Bytes(s_val.unwrap_or_default().to_vec()),
-        AT_FLOATS => Attr::Floats(floats.unwrap_or_default()),
-        AT_INTS => Attr::Ints(ints.unwrap_or_default()),
-        AT_TENSOR => match t_val {
-            Some(t) => Attr::Tensor(parse_tensor(t)?),
+    let value = match kind {
+        AT_FLOAT => Attr::Float(a.f.unwrap_or(0.0)),
+        AT_INT => Attr::Int(a.i.unwrap_or(0)),
+        AT_STRING => Attr::Bytes(a.s.unwrap_or_default()),
+        AT_FLOATS => Attr::Floats(a.floats),
+        AT_INTS => Attr::Ints(a.ints),
+        AT_TENSOR => match a.t {
+            Some(t) => Attr::Tensor(tensor(t)?),
             None => {
                 return Err(OnnxError::MissingAttributeValue {
                     name,
-                    attr_type: kind,
+                    attr_type: kind.into(),
                 });
             }
         },
         _ => {
             return Err(OnnxError::UnsupportedAttribute {
                 name,
-                attr_type: kind,
+                attr_type: kind.into(),
             });
         }
     };
-    Ok((name, attr))
+    Ok((name, value))
 }
 
-fn parse_tensor(mut r: Reader<'_>) -> Result<TensorData> {
-    const M: &str = "TensorProto";
-    let mut raw_dims: Vec<i64> = Vec::new();
-    let mut data_type: i64 = 0;
-    let mut floats: Vec<f32> = Vec::new();
-    let mut int32s: Vec<i64> = Vec::new();
-    let mut int64s: Vec<i64> = Vec::new();
-    let mut name = String::new();
-    let mut raw: Option<&[u8]> = None;
-    let mut external = false;
-    while let Some(f) = r.next_field()? {
-        match f.number {
-            1 => push_ints(&f, M, "dims", &mut raw_dims)?,
-            2 => data_type = f.varint(M, "data_type")? as i64,
-            4 => push_floats(&f, M, "float_data", &mut floats)?,
-            5 => push_ints(&f, M, "int32_data", &mut int32s)?,
-            7 => push_ints(&f, M, "int64_data", &mut int64s)?,
-            8 => name = f.string(M, "name")?,
-            9 => raw = Some(f.bytes(M, "raw_data")?.0),
-            13 => external = true,
-            14 => external |= f.varint(M, "data_location")? == 1,
-            _ => {}
-        }
-    }
-    if external {
+fn tensor(t: proto::TensorProto) -> Result<TensorData> {
+    let name = t.name.unwrap_or_default();
+    if !t.external_data.is_empty() || t.data_location == Some(DL_EXTERNAL) {
         return Err(OnnxError::ExternalData { tensor: name });
     }
-    let mut dims = Vec::with_capacity(raw_dims.len());
-    for &d in &raw_dims {
-        match usize::try_from(d) {
-            Ok(u) => dims.push(u),
-            Err(_) if d < 0 => {
-                return Err(OnnxError::NegativeDim {
-                    tensor: name,
-                    dim: d,
-                });
-            }
-            Err(_) => {
-                return Err(OnnxError::TooManyElements {
-                    tensor: name,
-                    dims: raw_dims,
-                });
-            }
-        }
-    }
-    let Some(count) = dims.iter().try_fold(1usize, |acc, &d| acc.checked_mul(d)) else {
-        return Err(OnnxError::TooManyElements {
-            tensor: name,
-            dims: raw_dims,
-        });
-    };
-    let (elem_size, typed_field, typed_len) = match data_type {
-        DT_FLOAT => (4, "float_data", floats.len()),
-        DT_INT32 => (4, "int32_data", int32s.len()),
-        DT_INT64 => (8, "int64_data", int64s.len()),
+    let (dims, count) = shape(&name, &t.dims)?;
+    let data_type = t.data_type.unwrap_or(0);
+    let (elem_size, field, typed_len) = match data_type {
+        DT_FLOAT => (4, "float_data", t.float_data.len()),
+        DT_INT32 => (4, "int32_data", t.int32_data.len()),
+        DT_INT64 => (8, "int64_data", t.int64_data.len()),
         _ => {
             return Err(OnnxError::UnsupportedDataType {
                 tensor: name,
-                data_type,
+                data_type: data_type.into(),
             });
         }
     };
-    let raw = raw.filter(|b| !b.is_empty() || typed_len == 0);
-    let data = if let Some(raw) = raw {
-        if typed_len != 0 {
+    // An empty raw_data beside typed values is an unset field written out.
+    let data = match t.raw_data.filter(|b| !b.is_empty() || typed_len == 0) {
+        Some(_) if typed_len != 0 => {
             return Err(OnnxError::ConflictingData {
                 tensor: name,
-                field: typed_field,
+                field,
             });
         }
-        let Some(expected) = count.checked_mul(elem_size) else {
-            return Err(OnnxError::TooManyElements {
-                tensor: name,
-                dims: raw_dims,
-            });
-        };
-        if raw.len() != expected {
-            return Err(OnnxError::RawDataLength {
-                tensor: name,
-                dims,
-                expected,
-                got: raw.len(),
-            });
+        Some(raw) => {
+            let expected = count
+                .checked_mul(elem_size)
+                .ok_or_else(|| overflow(&name, &t.dims))?;
+            if raw.len() != expected {
+                return Err(OnnxError::RawDataLength {
+                    tensor: name,
+                    dims,
+                    expected,
+                    got: raw.len(),
+                });
+            }
+            raw_values(data_type, &raw)
         }
-        match data_type {
-            DT_FLOAT => Data::F32(
-                raw.as_chunks::<4>()
-                    .0
-                    .iter()
-                    .map(|c| f32::from_le_bytes(*c))
-                    .collect(),
-            ),
-            DT_INT32 => Data::I64(
-                raw.as_chunks::<4>()
-                    .0
-                    .iter()
-                    .map(|c| i64::from(i32::from_le_bytes(*c)))
-                    .collect(),
-            ),
-            _ => Data::I64(
-                raw.as_chunks::<8>()
-                    .0
-                    .iter()
-                    .map(|c| i64::from_le_bytes(*c))
-                    .collect(),
-            ),
-        }
-    } else {
-        if typed_len != count {
+        None if typed_len != count => {
             return Err(OnnxError::DataCount {
                 tensor: name,
-                field: typed_field,
+                field,
                 dims,
                 expected: count,
                 got: typed_len,
             });
         }
-        match data_type {
-            DT_FLOAT => Data::F32(floats),
-            // int32_data holds int32 varints (sign-extended to 64 bits): keep the low 32 bits.
-            DT_INT32 => Data::I64(int32s.into_iter().map(|v| i64::from(v as i32)).collect()),
-            _ => Data::I64(int64s),
-        }
+        None => match data_type {
+            DT_FLOAT => Data::F32(t.float_data),
+            DT_INT32 => Data::I64(t.int32_data.into_iter().map(i64::from).collect()),
+            _ => Data::I64(t.int64_data),
+        },
     };
     Ok(TensorData { name, dims, data })
 }
 
-/// Appends a repeated integer field, packed (one length-delimited run) or not (one varint).
-fn push_ints(
-    f: &Field<'_>,
-    message: &'static str,
-    field: &'static str,
-    out: &mut Vec<i64>,
-) -> Result<()> {
-    match f.value {
-        Value::Varint(v) => out.push(v as i64),
-        Value::Bytes { data, offset } => {
-            let mut r = Reader::new(data, offset);
-            while !r.at_end() {
-                out.push(r.varint()? as i64);
-            }
-        }
-        _ => return Err(f.wrong(message, field, "0 (varint) or 2 (packed)")),
-    }
-    Ok(())
-}
-
-/// Appends a repeated float field, packed (one length-delimited run) or not (one fixed32).
-fn push_floats(
-    f: &Field<'_>,
-    message: &'static str,
-    field: &'static str,
-    out: &mut Vec<f32>,
-) -> Result<()> {
-    match f.value {
-        Value::Fixed32(v) => out.push(f32::from_bits(v)),
-        Value::Bytes { data, offset } => {
-            let (chunks, rest) = data.as_chunks::<4>();
-            if !rest.is_empty() {
-                return Err(OnnxError::BadPackedLength {
-                    offset,
-                    message,
-                    field,
-                    len: data.len(),
-                    size: 4,
-                });
-            }
-            out.extend(chunks.iter().map(|c| f32::from_le_bytes(*c)));
-        }
-        _ => return Err(f.wrong(message, field, "5 (fixed32) or 2 (packed)")),
-    }
-    Ok(())
-}
-
-/// A field's decoded value, by wire type.
-#[derive(Debug, Clone, Copy)]
-enum Value<'a> {
-    /// Wire type 0.
-    Varint(u64),
-    /// Wire type 1.
-    Fixed64,
-    /// Wire type 2: the payload and its absolute offset.
-    Bytes { data: &'a [u8], offset: usize },
-    /// Wire type 5.
-    Fixed32(u32),
-}
-
-impl Value<'_> {
-    fn wire_type(&self) -> u8 {
-        match self {
-            Value::Varint(_) => 0,
-            Value::Fixed64 => 1,
-            Value::Bytes { .. } => 2,
-            Value::Fixed32(_) => 5,
-        }
-    }
-}
-
-/// One field of a message: its number, value and the absolute offset of its key.
-#[derive(Debug, Clone, Copy)]
-struct Field<'a> {
-    number: u64,
-    value: Value<'a>,
-    offset: usize,
-}
-
-impl<'a> Field<'a> {
-    fn wrong(
-        &self,
-        message: &'static str,
-        field: &'static str,
-        expected: &'static str,
-    ) -> OnnxError {
-        OnnxError::WrongWireType {
-            offset: self.offset,
-            message,
-            field,
-            got: self.value.wire_type(),
-            expected,
-        }
-    }
-
-    fn varint(&self, message: &'static str, field: &'static str) -> Result<u64> {
-        match self.value {
-            Value::Varint(v) => Ok(v),
-            _ => Err(self.wrong(message, field, "0 (varint)")),
-        }
-    }
-
-    fn float(&self, message: &'static str, field: &'static str) -> Result<f32> {
-        match self.value {
-            Value::Fixed32(v) => Ok(f32::from_bits(v)),
-            _ => Err(self.wrong(message, field, "5 (fixed32)")),
-        }
-    }
-
-    fn bytes(&self, message: &'static str, field: &'static str) -> Result<(&'a [u8], usize)> {
-        match self.value {
-            Value::Bytes { data, offset } => Ok((data, offset)),
-            _ => Err(self.wrong(message, field, "2 (length-delimited)")),
-        }
-    }
-
-    fn string(&self, message: &'static str, field: &'static str) -> Result<String> {
-        let (data, offset) = self.bytes(message, field)?;
-        match std::str::from_utf8(data) {
-            Ok(s) => Ok(s.to_owned()),
-            Err(_) => Err(OnnxError::BadUtf8 {
-                offset,
-                message,
-                field,
-            }),
-        }
-    }
-
-    fn message(&self, message: &'static str, field: &'static str) -> Result<Reader<'a>> {
-        let (data, offset) = self.bytes(message, field)?;
-        Ok(Reader::new(data, offset))
-    }
-}
-
-/// A cursor over one message's bytes; `base` is the absolute offset of `buf` in the input.
-#[derive(Debug, Clone, Copy)]
-struct Reader<'a> {
-    buf: &'a [u8],
-    pos: usize,
-    base: usize,
-}
-
-impl<'a> Reader<'a> {
-    fn new(buf: &'a [u8], base: usize) -> Self {
-        Reader { buf, pos: 0, base }
-    }
-
-    fn offset(&self) -> usize {
-        self.base + self.pos
-    }
-
-    fn at_end(&self) -> bool {
-        self.pos >= self.buf.len()
-    }
-
-    fn remaining(&self) -> usize {
-        self.buf.len().saturating_sub(self.pos)
-    }
-
-    fn varint(&mut self) -> Result<u64> {
-        let start = self.offset();
-        let mut value = 0u64;
-        for i in 0..10u32 {
-            let Some(&b) = self.buf.get(self.pos) else {
-                return Err(OnnxError::Truncated {
-                    offset: start,
-                    what: "varint",
-                    needed: u64::from(i) + 1,
-                    available: i as usize,
-                });
-            };
-            self.pos += 1;
-            // The 10th byte holds bit 63 only, with no continuation.
-            if i == 9 && b > 1 {
-                return Err(OnnxError::VarintTooLong { offset: start });
-            }
-            value |= u64::from(b & 0x7f) << (7 * i);
-            if b & 0x80 == 0 {
-                return Ok(value);
-            }
-        }
-        Err(OnnxError::VarintTooLong { offset: start })
-    }
-
-    fn take(&mut self, len: u64, what: &'static str) -> Result<&'a [u8]> {
-        let offset = self.offset();
-        let available = self.remaining();
-        let slice = usize::try_from(len)
-            .ok()
-            .filter(|&n| n <= available)
-            .and_then(|n| self.buf.get(self.pos..self.pos + n));
-        match slice {
-            Some(s) => {
-                self.pos += s.len();
-                Ok(s)
-            }
-            None => Err(OnnxError::Truncated {
-                offset,
-                what,
-                needed: len,
-                available,
-            }),
-        }
-    }
-
-    fn array<const N: usize>(&mut self, what: &'static str) -> Result<[u8; N]> {
-        let offset = self.offset();
-        let s = self.take(N as u64, what)?;
-        <[u8; N]>::try_from(s).map_err(|_| OnnxError::Truncated {
-            offset,
-            what,
-            needed: N as u64,
-            available: s.len(),
-        })
-    }
-
-    /// The next field, or `None` at the end of the message. Reads the whole value, so a caller
-    /// skips an unknown field by ignoring it.
-    fn next_field(&mut self) -> Result<Option<Field<'a>>> {
-        if self.at_end() {
-            return Ok(None);
-        }
-        let offset = self.offset();
-        let key = self.varint()?;
-        let number = key >> 3;
-        let wire_type = (key & 7) as u8;
-        if number == 0 || number > MAX_FIELD_NUMBER {
-            return Err(OnnxError::BadFieldNumber {
-                offset,
-                field: number,
+/// The dims of tensor `name` as `usize`, and their product.
+fn shape(name: &str, raw: &[i64]) -> Result<(Vec<usize>, usize)> {
+    let mut dims = Vec::with_capacity(raw.len());
+    for &d in raw {
+        if d < 0 {
+            return Err(OnnxError::NegativeDim {
+                tensor: name.to_string(),
+                dim: d,
             });
         }
-        let value = match wire_type {
-            0 => Value::Varint(self.varint()?),
-            1 => {
-                self.array::<8>("fixed64 value")?;
-                Value::Fixed64
-            }
-            2 => {
-                let len = self.varint()?;
-                let start = self.offset();
-                let data = self.take(len, "length-delimited field")?;
-                Value::Bytes {
-                    data,
-                    offset: start,
-                }
-            }
-            5 => Value::Fixed32(u32::from_le_bytes(self.array::<4>("fixed32 value")?)),
-            _ => {
-                return Err(OnnxError::BadWireType {
-                    offset,
-                    field: number,
-                    wire_type,
-                });
-            }
-        };
-        Ok(Some(Field {
-            number,
-            value,
-            offset,
-        }))
+        dims.push(usize::try_from(d).map_err(|_| overflow(name, raw))?);
+    }
+    let count = dims
+        .iter()
+        .try_fold(1usize, |acc, &d| acc.checked_mul(d))
+        .ok_or_else(|| overflow(name, raw))?;
+    Ok((dims, count))
+}
+
+fn overflow(name: &str, dims: &[i64]) -> OnnxError {
+    OnnxError::TooManyElements {
+        tensor: name.to_string(),
+        dims: dims.to_vec(),
     }
 }
 
-fn wire_name(wire_type: u8) -> &'static str {
-    match wire_type {
-        0 => "varint",
-        1 => "fixed64",
-        2 => "length-delimited",
-        3 => "start group, not supported",
-        4 => "end group, not supported",
-        5 => "fixed32",
-        _ => "invalid",
+/// The little-endian elements of `raw` (whose length is a multiple of the element size).
+fn raw_values(data_type: i32, raw: &[u8]) -> Data {
+    match data_type {
+        DT_FLOAT => Data::F32(
+            raw.as_chunks::<4>()
+                .0
+                .iter()
+                .map(|c| f32::from_le_bytes(*c))
+                .collect(),
+        ),
+        DT_INT32 => Data::I64(
+            raw.as_chunks::<4>()
+                .0
+                .iter()
+                .map(|c| i64::from(i32::from_le_bytes(*c)))
+                .collect(),
+        ),
+        _ => Data::I64(
+            raw.as_chunks::<8>()
+                .0
+                .iter()
+                .map(|c| i64::from_le_bytes(*c))
+                .collect(),
+        ),
     }
 }
 
@@ -987,6 +585,10 @@ mod tests {
         Enc::default()
     }
 
+    fn parse(bytes: &[u8]) -> Result<Graph> {
+        parse_model(Bytes::copy_from_slice(bytes))
+    }
+
     /// A model holding `graph`, after an `ir_version` and other top-level fields.
     fn model(graph: Enc) -> Vec<u8> {
         e().varint(1, 8).str(2, "test").msg(7, graph).0
@@ -1001,33 +603,13 @@ mod tests {
     }
 
     fn only_tensor(bytes: &[u8]) -> Result<TensorData> {
-        let mut g = parse_model(bytes)?;
+        let mut g = parse(bytes)?;
         assert_eq!(g.initializers.len(), 1);
         Ok(g.initializers.remove(0))
     }
 
     fn tensor_model(t: Enc) -> Vec<u8> {
         model(e().msg(5, t))
-    }
-
-    #[test]
-    fn varints_round_trip() {
-        for v in [
-            0u64,
-            1,
-            127,
-            128,
-            300,
-            u32::MAX as u64,
-            (-1i64) as u64,
-            u64::MAX,
-        ] {
-            let mut b = Vec::new();
-            put_varint(&mut b, v);
-            let mut r = Reader::new(&b, 0);
-            assert_eq!(r.varint().unwrap(), v);
-            assert!(r.at_end());
-        }
     }
 
     #[test]
@@ -1046,6 +628,10 @@ mod tests {
                 e().str(1, "alpha").f32(2, 0.25).varint(20, AT_FLOAT as u64),
             )
             .msg(5, e().str(1, "group").int(3, -3).varint(20, AT_INT as u64))
+            .msg(
+                5,
+                e().str(1, "min").int(3, i64::MIN).varint(20, AT_INT as u64),
+            )
             .msg(
                 5,
                 e().str(1, "mode")
@@ -1087,7 +673,7 @@ mod tests {
             .msg(5, e().str(1, "empty").varint(20, AT_INTS as u64))
             // IR 0.0.1 style: no type field.
             .msg(5, e().str(1, "untyped").int(3, 9));
-        let g = parse_model(&model(e().msg(1, node).str(2, "g"))).unwrap();
+        let g = parse(&model(e().msg(1, node).str(2, "g"))).unwrap();
         assert_eq!(g.nodes.len(), 1);
         let n = &g.nodes[0];
         assert_eq!(n.op, "Conv");
@@ -1097,6 +683,7 @@ mod tests {
         assert_eq!(n.outputs, ["y"]);
         assert_eq!(n.float("alpha"), Some(0.25));
         assert_eq!(n.int("group"), Some(-3));
+        assert_eq!(n.int("min"), Some(i64::MIN));
         assert_eq!(n.attr("mode"), Some(&Attr::Bytes(b"SAME_UPPER".to_vec())));
         assert_eq!(
             n.attr("value"),
@@ -1116,7 +703,7 @@ mod tests {
         // Wrong kind or absent: None.
         assert_eq!(n.int("strides"), None);
         assert_eq!(n.float("missing"), None);
-        assert_eq!(n.attrs.len(), 11);
+        assert_eq!(n.attrs.len(), 12);
     }
 
     #[test]
@@ -1126,7 +713,7 @@ mod tests {
             .msg(11, e().str(1, "w"))
             .msg(12, e().str(1, "output"))
             .msg(5, raw_f32_tensor("w", &[1], &[4.0]));
-        let g = parse_model(&model(g)).unwrap();
+        let g = parse(&model(g)).unwrap();
         assert_eq!(g.inputs, ["input", "w"]);
         assert_eq!(g.outputs, ["output"]);
         assert_eq!(g.initializer("w").map(|t| t.data.len()), Some(1));
@@ -1241,7 +828,7 @@ mod tests {
             .msg(7, graph)
             .junk()
             .0;
-        let g = parse_model(&bytes).unwrap();
+        let g = parse(&bytes).unwrap();
         assert_eq!(g.nodes[0].op, "Concat");
         assert_eq!(g.nodes[0].int("axis"), Some(1));
         assert_eq!(g.nodes[0].outputs, ["y"]);
@@ -1255,7 +842,7 @@ mod tests {
             e().msg(7, e().msg(1, e().str(4, "B"))).0,
         ]
         .concat();
-        let g = parse_model(&bytes).unwrap();
+        let g = parse(&bytes).unwrap();
         let ops: Vec<&str> = g.nodes.iter().map(|n| n.op.as_str()).collect();
         assert_eq!(ops, ["A", "B"]);
     }
@@ -1286,35 +873,38 @@ mod tests {
     #[test]
     fn truncated_input_errors() {
         let bytes = sample_model();
-        assert!(parse_model(&bytes).is_ok());
+        assert!(parse(&bytes).is_ok());
         // The graph is the last top-level field: every strict prefix fails, none panics.
         for n in 0..bytes.len() {
-            let err = parse_model(&bytes[..n]).unwrap_err();
+            let err = parse(&bytes[..n]).unwrap_err();
             assert!(
-                matches!(err, OnnxError::Truncated { .. } | OnnxError::MissingGraph),
+                matches!(err, OnnxError::Decode(_) | OnnxError::MissingGraph),
                 "prefix {n}: {err}"
             );
         }
         // A length prefix far past the end (and past usize) is reported, not allocated.
         let mut huge = vec![(7 << 3) | 2];
         put_varint(&mut huge, u64::MAX);
-        match parse_model(&huge).unwrap_err() {
-            OnnxError::Truncated {
-                offset,
-                needed,
-                available,
-                ..
-            } => {
-                assert_eq!((offset, needed, available), (11, u64::MAX, 0));
+        let err = parse(&huge).unwrap_err();
+        assert!(matches!(err, OnnxError::Decode(_)), "{err}");
+        let err = parse(&bytes[..bytes.len() - 1]).unwrap_err();
+        let text = err.to_string();
+        assert!(text.starts_with("not a readable ONNX model: "), "{text}");
+        // prost names the path of fields being decoded.
+        assert!(text.contains("ModelProto.graph"), "{text}");
+    }
+
+    /// `bytes` fails to decode, with a message containing each of `words`.
+    fn assert_decode_error(bytes: &[u8], words: &[&str]) {
+        match parse(bytes) {
+            Err(err @ OnnxError::Decode(_)) => {
+                let text = err.to_string();
+                for w in words {
+                    assert!(text.contains(w), "{text} lacks {w}");
+                }
             }
-            err => panic!("{err}"),
+            other => panic!("{other:?}"),
         }
-        let err = parse_model(&bytes[..bytes.len() - 1]).unwrap_err();
-        assert!(
-            err.to_string()
-                .starts_with("truncated input at byte offset"),
-            "{err}"
-        );
     }
 
     #[test]
@@ -1323,92 +913,64 @@ mod tests {
         let mut bytes = vec![0x08];
         bytes.extend([0xff; 10]);
         bytes.push(0x01);
-        assert!(matches!(
-            parse_model(&bytes).unwrap_err(),
-            OnnxError::VarintTooLong { offset: 1 }
-        ));
+        assert_decode_error(&bytes, &["varint"]);
         // 10 bytes whose last one sets bits past 63.
         let mut bytes = vec![0x08];
         bytes.extend([0xff; 9]);
         bytes.push(0x02);
-        assert!(matches!(
-            parse_model(&bytes).unwrap_err(),
-            OnnxError::VarintTooLong { offset: 1 }
-        ));
+        assert_decode_error(&bytes, &["varint"]);
         // The same in a packed list inside a tensor.
         let mut packed = vec![0xffu8; 11];
         packed.push(0);
         let t = e().bytes(1, &packed).varint(2, DT_INT64 as u64);
-        assert!(matches!(
-            parse_model(&tensor_model(t)).unwrap_err(),
-            OnnxError::VarintTooLong { .. }
-        ));
+        assert_decode_error(&tensor_model(t), &["TensorProto.dims", "varint"]);
     }
 
     #[test]
     fn malformed_messages_error() {
-        let err = |b: &[u8]| parse_model(b).unwrap_err();
-        // Groups and invalid wire types.
-        assert!(matches!(
-            err(&[0x0b]),
-            OnnxError::BadWireType { wire_type: 3, .. }
-        ));
-        assert!(matches!(
-            err(&[0x0c]),
-            OnnxError::BadWireType { wire_type: 4, .. }
-        ));
-        assert!(matches!(
-            err(&[0x0e]),
-            OnnxError::BadWireType { wire_type: 6, .. }
-        ));
-        // Field number 0.
-        assert!(matches!(
-            err(&[0x00, 0x00]),
-            OnnxError::BadFieldNumber { field: 0, .. }
-        ));
+        // An unterminated group, a stray end of group, invalid wire types, field number 0.
+        for bytes in [&[0x0b][..], &[0x0c], &[0x0e], &[0x0f], &[0x00, 0x00]] {
+            assert_decode_error(bytes, &[]);
+        }
         // A known field with the wrong wire type.
-        let e1 = err(&model(e().msg(1, e().int(4, 3))));
-        assert!(
-            matches!(
-                e1,
-                OnnxError::WrongWireType {
-                    field: "op_type",
-                    got: 0,
-                    ..
-                }
-            ),
-            "{e1}"
-        );
-        assert!(matches!(
-            err(&e().int(7, 1).0),
-            OnnxError::WrongWireType { .. }
-        ));
+        let bytes = model(e().msg(1, e().int(4, 3)));
+        assert_decode_error(&bytes, &["NodeProto.op_type", "wire type"]);
+        assert_decode_error(&e().int(7, 1).0, &["ModelProto.graph"]);
         // Bad UTF-8.
-        let e2 = err(&model(e().msg(1, e().bytes(4, &[0x43, 0xff]))));
-        assert!(
-            matches!(
-                e2,
-                OnnxError::BadUtf8 {
-                    field: "op_type",
-                    ..
-                }
-            ),
-            "{e2}"
-        );
+        let bytes = model(e().msg(1, e().bytes(4, &[0x43, 0xff])));
+        assert_decode_error(&bytes, &["NodeProto.op_type", "UTF-8"]);
         // Packed floats not a multiple of 4.
         let t = e().varint(2, DT_FLOAT as u64).bytes(4, &[0, 0, 0]);
-        assert!(matches!(
-            err(&tensor_model(t)),
-            OnnxError::BadPackedLength { .. }
-        ));
+        assert_decode_error(&tensor_model(t), &["TensorProto.float_data"]);
         // No graph.
-        assert!(matches!(err(&[]), OnnxError::MissingGraph));
-        assert!(matches!(err(&e().varint(1, 8).0), OnnxError::MissingGraph));
+        assert!(matches!(parse(&[]), Err(OnnxError::MissingGraph)));
+        assert!(matches!(
+            parse(&e().varint(1, 8).0),
+            Err(OnnxError::MissingGraph)
+        ));
+    }
+
+    #[test]
+    fn non_onnx_files_error() {
+        let text = b"ir_version: 8\ngraph { node { op_type: \"Relu\" } }\n";
+        let png = b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR\0\0\0\x01\0\0\0\x01\x08\x02\0\0\0";
+        let jpeg = b"\xff\xd8\xff\xe0\0\x10JFIF\0\x01\x01\0\0\x01\0\x01\0\0";
+        for bytes in [&text[..], png, jpeg] {
+            let err = parse(bytes).unwrap_err();
+            assert!(
+                matches!(err, OnnxError::Decode(_) | OnnxError::MissingGraph),
+                "{err}"
+            );
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("model.onnx");
+        std::fs::write(&path, text).unwrap();
+        assert!(read_model(&path).is_err());
     }
 
     #[test]
     fn bad_tensors_error() {
-        let err = |t: Enc| parse_model(&tensor_model(t)).unwrap_err();
+        let err = |t: Enc| parse(&tensor_model(t)).unwrap_err();
         // raw_data one float short.
         let e1 = err(raw_f32_tensor("w", &[2, 2], &[1.0, 2.0, 3.0]));
         assert!(
@@ -1460,7 +1022,7 @@ mod tests {
 
     #[test]
     fn bad_attributes_error() {
-        let err = |a: Enc| parse_model(&model(e().msg(1, e().msg(5, a)))).unwrap_err();
+        let err = |a: Enc| parse(&model(e().msg(1, e().msg(5, a)))).unwrap_err();
         let e1 = err(e().str(1, "body").msg(6, e()).varint(20, 5));
         assert!(
             matches!(e1, OnnxError::UnsupportedAttribute { attr_type: 5, .. }),
@@ -1500,7 +1062,7 @@ mod tests {
                     _ => b.truncate(i.max(1)),
                 }
             }
-            let _ = parse_model(&b);
+            let _ = parse(&b);
         }
     }
 
@@ -1546,13 +1108,13 @@ mod tests {
         let Some(path) = model_file("nanotrack_backbone_sim.onnx") else {
             return;
         };
-        let bytes = std::fs::read(&path).unwrap();
+        let bytes = Bytes::from(std::fs::read(&path).unwrap());
+        let len = bytes.len();
         let start = std::time::Instant::now();
-        let g = parse_model(&bytes).unwrap();
+        let g = parse_model(bytes).unwrap();
         eprintln!(
-            "parsed {} ({} bytes) in {:?}",
+            "parsed {} ({len} bytes) in {:?}",
             path.display(),
-            bytes.len(),
             start.elapsed()
         );
         assert_eq!(g.nodes.len(), 92);
