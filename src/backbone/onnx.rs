@@ -1078,7 +1078,10 @@ mod tests {
         };
         let found = candidates.iter().find(|p| p.is_file()).cloned();
         if found.is_none() {
-            eprintln!("skipped: {} absent", candidates[0].display());
+            eprintln!(
+                "SKIPPED: {} absent (set ROTRACK_MODELS)",
+                candidates[0].display()
+            );
         }
         found
     }
