@@ -10,7 +10,7 @@ pub mod track;
 /// A `rotrack` subcommand.
 #[derive(Debug, clap::Subcommand)]
 pub enum Command {
-    /// Serve the tracker over TraX (stdin/stdout, or TCP when TRAX_SOCKET is set).
+    /// Serve the tracker over TraX (stdin/stdout, TRAX_IN/TRAX_OUT descriptors, or TCP with TRAX_SOCKET).
     Serve(serve::ServeArgs),
     /// Track a sequence or a whole dataset folder and write VOT-format results.
     Track(track::TrackArgs),

@@ -1,11 +1,12 @@
-//! `rotrack serve`: runs the TraX server over stdin/stdout, or over TCP when `TRAX_SOCKET` is
-//! set, with trackers built by the tracking core from a preset, `--set` overrides and the
-//! objects' TraX properties.
+//! `rotrack serve`: runs the TraX server over TCP when `TRAX_SOCKET` is set, else over the
+//! descriptors named by `TRAX_IN` / `TRAX_OUT` or stdin/stdout (as libtrax's server chooses),
+//! with trackers built by the tracking core from a preset, `--set` overrides and the objects'
+//! TraX properties.
 
 use crate::tracking::{self, Params};
 use crate::trax::region::OutputKind;
 use crate::trax::server::{self, Config, ParamsFactory, Version, exit};
-use crate::trax::transport::{self, RetryPolicy};
+use crate::trax::transport::{self, ExplicitFds, RetryPolicy};
 use anyhow::Context;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -144,10 +145,15 @@ async fn serve(config: Config, factory: Arc<ParamsFactory>, retry: RetryPolicy) 
                 return exit::CONNECTION;
             }
         },
-        None => {
-            let (reader, writer) = transport::stdio();
-            server::run_reporting(reader, writer, factory, config, shutdown).await
-        }
+        None => match ExplicitFds::from_env().and_then(|fds| fds.open()) {
+            Ok((reader, writer)) => {
+                server::run_reporting(reader, writer, factory, config, shutdown).await
+            }
+            Err(e) => {
+                tracing::error!("{e}");
+                return exit::CONNECTION;
+            }
+        },
     };
     tracing::debug!(
         "session ended: {:?}; prefetch: {}",

@@ -1,19 +1,27 @@
-//! Byte transports for the server: a bounded async line reader, a whole-line writer, and the
-//! TCP connection to a listening client (`TRAX_SOCKET`) with bounded retries and `TCP_NODELAY`.
+//! Byte transports for the server: a bounded async line reader, a whole-line writer, the TCP
+//! connection to a listening client (`TRAX_SOCKET`) with bounded retries and `TCP_NODELAY`, and
+//! the descriptors a client names in `TRAX_IN` / `TRAX_OUT` (libtrax's explicit-fd mode).
 //!
 //! Everything here is generic over `AsyncRead`/`AsyncWrite`, so the server runs the same over
 //! stdin/stdout, a TCP stream, or an in-memory pipe in tests.
 
 use crate::trax::message::Message;
+use std::os::fd::OwnedFd;
 use std::time::Duration;
 use tokio::io::{AsyncBufRead, AsyncBufReadExt, AsyncRead, AsyncWrite, AsyncWriteExt};
 use tokio::net::TcpStream;
+use tokio::net::unix::pipe;
 
 /// Longest input line accepted (16 MiB); longer lines are a protocol error.
 pub const MAX_LINE: usize = 16 * 1024 * 1024;
 
 /// Environment variable naming the port of a listening TraX client.
 pub const SOCKET_ENV: &str = "TRAX_SOCKET";
+
+/// Environment variable naming the file descriptor the server reads (instead of stdin).
+pub const IN_ENV: &str = "TRAX_IN";
+/// Environment variable naming the file descriptor the server writes (instead of stdout).
+pub const OUT_ENV: &str = "TRAX_OUT";
 
 /// A transport failure.
 #[derive(Debug, thiserror::Error)]
@@ -30,6 +38,20 @@ pub enum TransportError {
         attempts: u32,
         waited: Duration,
         source: std::io::Error,
+    },
+    #[error("{var}='{value}' is not a file descriptor number")]
+    BadFd { var: &'static str, value: String },
+    #[error("{var}={fd}: file descriptor {fd} is not open in this process: {source}")]
+    ClosedFd {
+        var: &'static str,
+        fd: i32,
+        source: std::io::Error,
+    },
+    #[error("{var}={fd}: file descriptor {fd} is not open for {wanted}")]
+    WrongMode {
+        var: &'static str,
+        fd: i32,
+        wanted: &'static str,
     },
     #[error(transparent)]
     Io(#[from] std::io::Error),
@@ -102,34 +124,127 @@ impl<W: AsyncWrite + Unpin> LineWriter<W> {
     }
 }
 
+/// A boxed reader and writer: the transport the server runs over.
+pub type Duplex = (
+    Box<dyn AsyncRead + Unpin + Send>,
+    Box<dyn AsyncWrite + Unpin + Send>,
+);
+
 /// The process's stdin and stdout as the server's transport. Pipes (how the VOT toolkit and
 /// scripted harnesses start a tracker) are polled by the runtime itself, so a message is read and
 /// its reply written on the thread that tracks, with no hand-over to tokio's blocking threads;
 /// this puts both pipes in non-blocking mode (and stderr with stdout when the client merged
-/// them). Anything else (a file, a terminal) goes through tokio's blocking stdin/stdout.
-pub fn stdio() -> (
-    Box<dyn AsyncRead + Unpin + Send>,
-    Box<dyn AsyncWrite + Unpin + Send>,
-) {
+/// them). Anything else (a file, a terminal) goes through tokio's blocking threads.
+pub fn stdio() -> Duplex {
+    (stdin_reader(), stdout_writer())
+}
+
+fn stdin_reader() -> Box<dyn AsyncRead + Unpin + Send> {
     use std::os::fd::AsFd;
-    use tokio::net::unix::pipe;
-    let reader: Box<dyn AsyncRead + Unpin + Send> = match std::io::stdin()
-        .as_fd()
-        .try_clone_to_owned()
-        .and_then(pipe::Receiver::from_owned_fd)
-    {
-        Ok(r) => Box::new(r),
+    match std::io::stdin().as_fd().try_clone_to_owned() {
+        Ok(fd) => reader_of(fd),
         Err(_) => Box::new(tokio::io::stdin()),
-    };
-    let writer: Box<dyn AsyncWrite + Unpin + Send> = match std::io::stdout()
-        .as_fd()
-        .try_clone_to_owned()
-        .and_then(pipe::Sender::from_owned_fd)
-    {
-        Ok(w) => Box::new(w),
+    }
+}
+
+fn stdout_writer() -> Box<dyn AsyncWrite + Unpin + Send> {
+    use std::os::fd::AsFd;
+    match std::io::stdout().as_fd().try_clone_to_owned() {
+        Ok(fd) => writer_of(fd),
         Err(_) => Box::new(tokio::io::stdout()),
+    }
+}
+
+/// A pipe is polled by the runtime; anything else goes through tokio's blocking-thread file wrapper.
+fn reader_of(fd: OwnedFd) -> Box<dyn AsyncRead + Unpin + Send> {
+    match fd.try_clone().and_then(pipe::Receiver::from_owned_fd) {
+        Ok(r) => Box::new(r),
+        Err(_) => Box::new(tokio::fs::File::from_std(std::fs::File::from(fd))),
+    }
+}
+
+fn writer_of(fd: OwnedFd) -> Box<dyn AsyncWrite + Unpin + Send> {
+    match fd.try_clone().and_then(pipe::Sender::from_owned_fd) {
+        Ok(w) => Box::new(w),
+        Err(_) => Box::new(tokio::fs::File::from_std(std::fs::File::from(fd))),
+    }
+}
+
+/// The descriptors named by `TRAX_IN` / `TRAX_OUT`, as libtrax's server takes them: each variable
+/// replaces one standard stream on its own (`None`: that variable is unset).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ExplicitFds {
+    pub input: Option<i32>,
+    pub output: Option<i32>,
+}
+
+impl ExplicitFds {
+    /// Reads `TRAX_IN` and `TRAX_OUT`; a value that is not a non-negative number is an error.
+    pub fn from_env() -> Result<Self, TransportError> {
+        Ok(Self {
+            input: fd_from_env(IN_ENV)?,
+            output: fd_from_env(OUT_ENV)?,
+        })
+    }
+
+    /// The transport: the named descriptors, stdin/stdout for an unset variable (a standard
+    /// stream that is replaced is left as it was). Each descriptor must be open for reading
+    /// (input) or writing (output); the server then owns and closes it.
+    pub fn open(&self) -> Result<Duplex, TransportError> {
+        let reader = match self.input {
+            Some(fd) => reader_of(adopt_fd(IN_ENV, fd, Access::Read)?),
+            None => stdin_reader(),
+        };
+        let writer = match self.output {
+            Some(fd) => writer_of(adopt_fd(OUT_ENV, fd, Access::Write)?),
+            None => stdout_writer(),
+        };
+        Ok((reader, writer))
+    }
+}
+
+fn fd_from_env(var: &'static str) -> Result<Option<i32>, TransportError> {
+    let bad = |value: String| TransportError::BadFd { var, value };
+    match std::env::var(var) {
+        Ok(v) => match v.trim().parse::<i32>() {
+            Ok(fd) if fd >= 0 => Ok(Some(fd)),
+            _ => Err(bad(v)),
+        },
+        Err(std::env::VarError::NotPresent) => Ok(None),
+        Err(std::env::VarError::NotUnicode(v)) => Err(bad(v.to_string_lossy().into_owned())),
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Access {
+    Read,
+    Write,
+}
+
+/// Takes ownership of an inherited descriptor after checking that it is open with the access wanted.
+fn adopt_fd(var: &'static str, fd: i32, access: Access) -> Result<OwnedFd, TransportError> {
+    use std::os::fd::FromRawFd;
+    // SAFETY: F_GETFL only reads the descriptor's status flags; it fails with EBADF when `fd` is
+    // not open and has no other effect.
+    let flags = unsafe { libc::fcntl(fd, libc::F_GETFL) };
+    if flags == -1 {
+        return Err(TransportError::ClosedFd {
+            var,
+            fd,
+            source: std::io::Error::last_os_error(),
+        });
+    }
+    let mode = flags & libc::O_ACCMODE;
+    let (ok, wanted) = match access {
+        Access::Read => (mode == libc::O_RDONLY || mode == libc::O_RDWR, "reading"),
+        Access::Write => (mode == libc::O_WRONLY || mode == libc::O_RDWR, "writing"),
     };
-    (reader, writer)
+    if !ok {
+        return Err(TransportError::WrongMode { var, fd, wanted });
+    }
+    // SAFETY: the descriptor is open (checked above) and was handed to this process for the
+    // protocol alone (libtrax's contract for TRAX_IN / TRAX_OUT), so nothing else owns it.
+    Ok(unsafe { OwnedFd::from_raw_fd(fd) })
 }
 
 /// How often and how long to retry connecting to the client.
