@@ -39,10 +39,10 @@ def server_cmd(*extra):
     return [rotrack_bin(), "serve"] + list(extra)
 
 
-def run_session(steps=(), args=(), socket=False, env=None, timeout=60, raw_hello=False, cmd=None):
+def run_session(steps=(), args=(), socket=False, env=None, timeout=60, raw_hello=False, cmd=None, fds=False):
     """Runs trax_driver.py on one scripted session in a fresh interpreter; returns its RESULT dict."""
     spec = {"cmd": cmd or server_cmd(*args), "steps": list(steps), "socket": socket, "env": env or {},
-            "timeout": timeout, "raw_hello": raw_hello}
+            "timeout": timeout, "raw_hello": raw_hello, "fds": fds}
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
         json.dump(spec, f)
     try:

@@ -8,6 +8,7 @@ import math
 import os
 import shlex
 import shutil
+import subprocess
 
 import pytest
 
@@ -238,6 +239,65 @@ def test_socket_mode(box_seq):
         confidence_of(single(reply))
     # The toolkit never reads the tracker's stdout/stderr in socket mode: ~64 KiB blocks the tracker.
     assert res["output_bytes"] < 16 * 1024, "server printed %d bytes in socket mode" % res["output_bytes"]
+
+
+@pytest.fixture(scope="module")
+def fds_session(box_seq):
+    """A whole session over two fresh pipes named in TRAX_IN / TRAX_OUT (libtrax's explicit-fd mode)."""
+    return run_session(steps=track_steps(box_seq, rect(box_seq.truth[0])) + [{"op": "quit"}], fds=True)
+
+
+def test_explicit_fds_whole_session(fds_session, box_seq):
+    res = fds_session
+    assert_ok(res)
+    assert res["handshake"]["version"] == 4, res["handshake"]
+    assert len(res["replies"]) == FRAMES
+    for reply in res["replies"]:
+        assert_polygon4(single(reply))
+        confidence_of(single(reply))
+    err = centre_error(single(res["replies"][-1]), box_seq.truth[FRAMES - 1])
+    assert err < 6.0, "centre error %.1f px after %d frames" % (err, FRAMES)
+
+
+def test_explicit_fds_leave_stdin_and_stdout_untouched(fds_session):
+    """The decoy quit waiting on stdin is never read, nothing reaches stdout, both pipes stay blocking."""
+    res = fds_session
+    assert_ok(res)
+    assert res["stdin_unread"] == len(b"@@TRAX:quit \n"), res
+    assert res["stdout_bytes"] == 0, res
+    assert res["stdin_blocking"] and res["stdout_blocking"], res
+
+
+def serve_with_env(extra_env, pass_fds=()):
+    env = dict(os.environ)
+    env.update(extra_env)
+    proc = subprocess.run(server_cmd(), env=env, pass_fds=pass_fds, stdin=subprocess.DEVNULL,
+                          capture_output=True, timeout=30)
+    return proc.returncode, proc.stdout.decode("utf-8", "replace"), proc.stderr.decode("utf-8", "replace")
+
+
+@pytest.mark.parametrize("env,needle", [
+    ({"TRAX_IN": "three"}, "TRAX_IN='three' is not a file descriptor number"),
+    ({"TRAX_OUT": "-1"}, "TRAX_OUT='-1' is not a file descriptor number"),
+    ({"TRAX_IN": "917"}, "TRAX_IN=917: file descriptor 917 is not open"),
+])
+def test_bad_explicit_fd_is_a_clear_error(env, needle):
+    rc, out, err = serve_with_env(env)
+    assert rc == 3, "exit %r: %s" % (rc, err)
+    assert needle in err, err
+    assert "@@TRAX:hello" not in out, "hello sent despite the bad descriptor: %r" % out
+    assert "panicked at" not in err
+
+
+def test_explicit_fd_open_the_wrong_way_is_a_clear_error():
+    read_end, write_end = os.pipe()
+    try:
+        rc, out, err = serve_with_env({"TRAX_IN": str(write_end)}, pass_fds=(write_end,))
+    finally:
+        os.close(read_end)
+        os.close(write_end)
+    assert rc == 3, "exit %r: %s" % (rc, err)
+    assert "TRAX_IN=%d: file descriptor %d is not open for reading" % (write_end, write_end) in err, err
 
 
 def test_eof_after_tracking_exits_0(box_seq):

@@ -8,6 +8,9 @@ error; the caller (conftest.run_session) only reads the RESULT line. SPEC keys:
   cmd       server argv (list)
   env       extra environment variables (dict)
   socket    true: listen on 127.0.0.1:<free port>, export TRAX_SOCKET, Client(stream=<listening fd>)
+  fds       true: two fresh pipes passed to the server (pass_fds) and named in TRAX_IN / TRAX_OUT, as
+            libtrax's explicit-fd mode does; the server's stdin is a pipe holding a decoy quit line and
+            its stdout a pipe, both kept open here so their state can be checked afterwards
   timeout   seconds for the whole session; then the server is killed (the client sees EOF)
   steps     list of {"op": ...}:
               init   {"image": path, "objects": [region, ...], "props": {...}}   (Client.initialize)
@@ -19,7 +22,9 @@ error; the caller (conftest.run_session) only reads the RESULT line. SPEC keys:
 RESULT keys: handshake (name, regions, images, channels, multiobject, version, custom), replies (one list
 per answered step: [{"type", "points" | "rect", "props"}]), error (TraxException text or other failure,
 with the step index in error_step), exit (return code or "timeout"), exit_s (seconds from the last
-step to exit), output (the server's stdout+stderr, or the client log in pipe mode), output_bytes.
+step to exit), output (the server's stdout+stderr, or the client log in pipe mode), output_bytes; in fds
+mode also stdin_unread (bytes of the decoy still in the stdin pipe), stdout_bytes (what reached stdout),
+stdin_blocking / stdout_blocking (whether those pipes were left in blocking mode).
 """
 import json
 import os
@@ -98,6 +103,39 @@ def raw_hello(spec, env, res, dog):
     res["output"] = rest.decode("utf-8", "replace")[-4000:]
 
 
+class ExplicitPipes:
+    """The pipes of an explicit-fd session: the protocol pair (TRAX_IN / TRAX_OUT) and the server's stdio."""
+
+    DECOY = b"@@TRAX:quit \n"
+
+    def __init__(self, env):
+        self.server_in, self.to_server = os.pipe()
+        self.from_server, self.server_out = os.pipe()
+        self.stdin_r, self.stdin_w = os.pipe()
+        self.stdout_r, self.stdout_w = os.pipe()
+        os.write(self.stdin_w, self.DECOY)
+        env["TRAX_IN"] = str(self.server_in)
+        env["TRAX_OUT"] = str(self.server_out)
+
+    def passed(self):
+        return (self.server_in, self.server_out)
+
+    def started(self):
+        """Closes the server's ends here (stdin_r stays open so the decoy can be read back)."""
+        for fd in (self.server_in, self.server_out, self.stdout_w):
+            os.close(fd)
+
+    def inspect(self):
+        out = {"stdin_blocking": os.get_blocking(self.stdin_r), "stdout_blocking": os.get_blocking(self.stdout_r)}
+        os.set_blocking(self.stdin_r, False)
+        try:
+            out["stdin_unread"] = len(os.read(self.stdin_r, 4096))
+        except BlockingIOError:
+            out["stdin_unread"] = 0
+        out["stdout_bytes"] = len(os.read(self.stdout_r, 65536))  # the server has exited: EOF follows the data
+        return out
+
+
 def session(spec, env, res, dog):
     from trax import TraxException
     from trax.client import Client
@@ -107,7 +145,14 @@ def session(spec, env, res, dog):
     log = []
     listener = None
     outfile = None
-    if spec.get("socket"):
+    fds = None
+    if spec.get("fds"):
+        fds = ExplicitPipes(env)
+        outfile = tempfile.TemporaryFile()
+        p = subprocess.Popen(spec["cmd"], stdin=fds.stdin_r, stdout=fds.stdout_w, stderr=outfile, env=env,
+                             pass_fds=fds.passed(), bufsize=0)
+        fds.started()
+    elif spec.get("socket"):
         listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         listener.bind(("127.0.0.1", 0))
@@ -124,7 +169,9 @@ def session(spec, env, res, dog):
     res["replies"] = []
     step_i = -1
     try:
-        if listener is not None:
+        if fds is not None:
+            client = Client(stream=(fds.to_server, fds.from_server), log=log.append)
+        elif listener is not None:
             client = Client(stream=listener.fileno(), timeout=30, log=log.append)
         else:
             client = Client(stream=(p.stdin.fileno(), p.stdout.fileno()), log=log.append)
@@ -152,7 +199,10 @@ def session(spec, env, res, dog):
                 client.quit()
                 continue
             elif op == "eof":
-                p.stdin.close()
+                if fds is not None:
+                    os.close(fds.to_server)
+                else:
+                    p.stdin.close()
                 continue
             else:
                 raise ValueError("unknown op %r" % op)
@@ -162,6 +212,8 @@ def session(spec, env, res, dog):
         res["error"] = "TraxException: %s" % e
         res["error_step"] = step_i
     res["exit"], res["exit_s"] = wait_exit(p, 5)
+    if fds is not None:
+        res.update(fds.inspect())
     if outfile is not None:
         outfile.seek(0)
         data = outfile.read()
