@@ -39,6 +39,98 @@ impl std::str::FromStr for Shard {
     }
 }
 
+/// The `--shard` argument: `K/N`, or `auto` / `auto/N` to take the shard from the cluster's
+/// environment (see [`ShardSpec::resolve`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShardSpec {
+    Fixed(Shard),
+    Auto { count: Option<usize> },
+}
+
+impl std::str::FromStr for ShardSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let Some(rest) = s.trim().strip_prefix("auto") else {
+            return s.parse().map(ShardSpec::Fixed);
+        };
+        match rest.strip_prefix('/') {
+            None if rest.is_empty() => Ok(ShardSpec::Auto { count: None }),
+            Some(n) => match n.trim().parse::<usize>() {
+                Ok(c) if c > 0 => Ok(ShardSpec::Auto { count: Some(c) }),
+                _ => Err(format!(
+                    "shard '{s}': N in auto/N must be a positive number"
+                )),
+            },
+            None => Err(format!("shard '{s}' is not K/N, auto or auto/N")),
+        }
+    }
+}
+
+/// Slurm job arrays: this task's id, the array's first id and its number of tasks.
+pub const SLURM_TASK_ID: &str = "SLURM_ARRAY_TASK_ID";
+pub const SLURM_TASK_MIN: &str = "SLURM_ARRAY_TASK_MIN";
+pub const SLURM_TASK_COUNT: &str = "SLURM_ARRAY_TASK_COUNT";
+/// Kubernetes Indexed Jobs: this pod's 0-based completion index.
+pub const K8S_INDEX: &str = "JOB_COMPLETION_INDEX";
+
+impl ShardSpec {
+    /// The shard to run. `auto` reads a Slurm job array (`SLURM_ARRAY_TASK_ID` minus
+    /// `SLURM_ARRAY_TASK_MIN`, default 0, out of `SLURM_ARRAY_TASK_COUNT`; `auto/N` must agree with
+    /// the count) or else a Kubernetes Indexed Job (`JOB_COMPLETION_INDEX` out of the `N` of
+    /// `auto/N`). `var` looks a variable up (the process environment in `rotrack track`).
+    pub fn resolve(&self, var: &dyn Fn(&str) -> Option<String>) -> Result<Shard, String> {
+        let given = match *self {
+            ShardSpec::Fixed(s) => return Ok(s),
+            ShardSpec::Auto { count } => count,
+        };
+        let num = |name: &str| -> Result<Option<usize>, String> {
+            var(name)
+                .map(|v| {
+                    v.trim()
+                        .parse::<usize>()
+                        .map_err(|_| format!("{name}='{v}' is not a non-negative number"))
+                })
+                .transpose()
+        };
+        let (index, count, from) = if let Some(id) = num(SLURM_TASK_ID)? {
+            let min = num(SLURM_TASK_MIN)?.unwrap_or(0);
+            let count = num(SLURM_TASK_COUNT)?
+                .ok_or_else(|| format!("{SLURM_TASK_ID} is set but {SLURM_TASK_COUNT} is not"))?;
+            if given.is_some_and(|n| n != count) {
+                return Err(format!(
+                    "--shard auto/{}: the Slurm array has {SLURM_TASK_COUNT}={count} tasks",
+                    given.unwrap_or(0)
+                ));
+            }
+            let index = id
+                .checked_sub(min)
+                .ok_or_else(|| format!("{SLURM_TASK_ID}={id} is below {SLURM_TASK_MIN}={min}"))?;
+            (index, count, SLURM_TASK_ID)
+        } else if let Some(index) = num(K8S_INDEX)? {
+            let count = given.ok_or_else(|| {
+                format!("{K8S_INDEX} is set: give the number of completions as --shard auto/N")
+            })?;
+            (index, count, K8S_INDEX)
+        } else {
+            return Err(format!(
+                "--shard auto: neither {SLURM_TASK_ID} (Slurm job array) nor {K8S_INDEX} \
+                 (Kubernetes Indexed Job) is set"
+            ));
+        };
+        if count == 0 || index >= count {
+            return Err(format!(
+                "{from}: task {index} (0-based) of {count} is out of range; \
+                 use a contiguous array of {count} tasks (e.g. sbatch --array=0-{})",
+                count.saturating_sub(1)
+            ));
+        }
+        Ok(Shard {
+            index: index + 1,
+            count,
+        })
+    }
+}
+
 /// Arguments of `rotrack track`.
 #[derive(Debug, clap::Args)]
 pub struct TrackArgs {
@@ -56,9 +148,11 @@ pub struct TrackArgs {
     /// Experiment: `ope` (one pass) or `supervised` (VOT re-initialisation after failures).
     #[arg(long, default_value = "ope")]
     pub mode: Mode,
-    /// Only the sequences `i % N == K-1` (sorted by name).
-    #[arg(long, value_name = "K/N")]
-    pub shard: Option<Shard>,
+    /// Only the sequences `i % N == K-1` (sorted by name). `auto`: K and N from a Slurm job array
+    /// (`SLURM_ARRAY_TASK_ID`, `SLURM_ARRAY_TASK_COUNT`); `auto/N`: also from a Kubernetes Indexed
+    /// Job (`JOB_COMPLETION_INDEX` of N completions).
+    #[arg(long, value_name = "K/N|auto|auto/N")]
+    pub shard: Option<ShardSpec>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -168,9 +262,30 @@ pub fn track_all(
 /// Runs `rotrack track`.
 pub fn run(args: TrackArgs) -> anyhow::Result<i32> {
     let p = params(&args.preset, &args.set)?;
-    let dirs = select(&args.path, args.shard)?;
+    let shard = args
+        .shard
+        .map(|s| s.resolve(&|k| std::env::var(k).ok()))
+        .transpose()
+        .map_err(anyhow::Error::msg)?;
+    let dirs = select(&args.path, shard)?;
+    if let (Some(s), true) = (shard, dirs.is_empty()) {
+        // More tasks than sequences: this task has nothing to do, which is not a failure.
+        println!(
+            "shard {}/{} selects none of the sequences in {}",
+            s.index,
+            s.count,
+            args.path.display()
+        );
+        return Ok(0);
+    }
     if dirs.is_empty() {
         bail!("no sequences selected in {}", args.path.display());
+    }
+    if let (Some(ShardSpec::Auto { .. }), Some(s)) = (args.shard, shard) {
+        eprintln!(
+            "rotrack: shard {}/{} from the environment",
+            s.index, s.count
+        );
     }
     let done = track_all(
         &dirs,
@@ -205,4 +320,74 @@ pub fn run(args: TrackArgs) -> anyhow::Result<i32> {
         }
     );
     Ok(if failed.is_empty() { 0 } else { 1 })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn resolve(spec: &str, vars: &[(&str, &str)]) -> Result<Shard, String> {
+        let spec: ShardSpec = spec.parse()?;
+        spec.resolve(&|k| {
+            vars.iter()
+                .find(|(n, _)| *n == k)
+                .map(|(_, v)| v.to_string())
+        })
+    }
+
+    fn shard(index: usize, count: usize) -> Result<Shard, String> {
+        Ok(Shard { index, count })
+    }
+
+    #[test]
+    fn parses_fixed_and_auto() {
+        assert_eq!(
+            "2/3".parse(),
+            Ok(ShardSpec::Fixed(Shard { index: 2, count: 3 }))
+        );
+        assert_eq!("auto".parse(), Ok(ShardSpec::Auto { count: None }));
+        assert_eq!(" auto/4".parse(), Ok(ShardSpec::Auto { count: Some(4) }));
+        for bad in ["auto/0", "auto/x", "automatic", "auto4"] {
+            assert!(bad.parse::<ShardSpec>().is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn slurm_array_gives_the_shard() {
+        let v = [(SLURM_TASK_ID, "0"), (SLURM_TASK_COUNT, "3")];
+        assert_eq!(resolve("auto", &v), shard(1, 3));
+        assert_eq!(resolve("auto/3", &v), shard(1, 3));
+        let v = [
+            (SLURM_TASK_ID, "4"),
+            (SLURM_TASK_MIN, "1"),
+            (SLURM_TASK_COUNT, "4"),
+        ];
+        assert_eq!(resolve("auto", &v), shard(4, 4));
+        // A fixed shard ignores the environment.
+        assert_eq!(resolve("1/2", &v), shard(1, 2));
+    }
+
+    #[test]
+    fn indexed_job_needs_the_count() {
+        let v = [(K8S_INDEX, "2")];
+        assert_eq!(resolve("auto/3", &v), shard(3, 3));
+        let e = resolve("auto", &v).unwrap_err();
+        assert!(e.contains("--shard auto/N"), "{e}");
+    }
+
+    #[test]
+    fn bad_environment_is_explained() {
+        let e = resolve("auto", &[]).unwrap_err();
+        assert!(e.contains(SLURM_TASK_ID) && e.contains(K8S_INDEX), "{e}");
+        let e = resolve("auto", &[(SLURM_TASK_ID, "1")]).unwrap_err();
+        assert!(e.contains(SLURM_TASK_COUNT), "{e}");
+        let e = resolve("auto", &[(SLURM_TASK_ID, "x"), (SLURM_TASK_COUNT, "2")]).unwrap_err();
+        assert!(e.contains("SLURM_ARRAY_TASK_ID='x'"), "{e}");
+        let e = resolve("auto", &[(SLURM_TASK_ID, "5"), (SLURM_TASK_COUNT, "2")]).unwrap_err();
+        assert!(e.contains("out of range"), "{e}");
+        let e = resolve("auto/3", &[(SLURM_TASK_ID, "0"), (SLURM_TASK_COUNT, "2")]).unwrap_err();
+        assert!(e.contains("SLURM_ARRAY_TASK_COUNT=2"), "{e}");
+        let e = resolve("auto/2", &[(K8S_INDEX, "2")]).unwrap_err();
+        assert!(e.contains("out of range"), "{e}");
+    }
 }
