@@ -23,6 +23,7 @@ pub mod features;
 pub mod fourier;
 pub mod geometry;
 pub mod imaging;
+pub mod models;
 pub mod pool;
 pub mod region;
 pub mod synth;

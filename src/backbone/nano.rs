@@ -34,27 +34,11 @@ pub fn build(params: &NanoParams) -> Result<Box<dyn Tracker>, TrackError> {
     Ok(Box::new(NanoTracker::new(params.clone())?))
 }
 
-/// Resolves the model directory: the parameter, else `ROTRACK_MODELS`; either may name the
-/// folder with the ONNX files or a models root holding `nanotrackv2/`.
+/// Resolves the model directory: the parameter, else `ROTRACK_MODELS`, else the user cache (see
+/// [`crate::models`]); an error says how to get files that are missing.
 pub fn resolve_model_dir(param: Option<&Path>) -> Result<PathBuf, TrackError> {
-    let base = match param {
-        Some(p) => p.to_path_buf(),
-        None => std::env::var_os(MODELS_ENV)
-            .map(PathBuf::from)
-            .ok_or_else(|| {
-                TrackError::Unavailable(format!(
-                    "no model directory: set model_dir or the {MODELS_ENV} environment variable"
-                ))
-            })?,
-    };
-    let nested = base.join(NANO_SUBDIR);
-    if !base.join(super::network::BACKBONE_FILE).is_file()
-        && nested.join(super::network::BACKBONE_FILE).is_file()
-    {
-        Ok(nested)
-    } else {
-        Ok(base)
-    }
+    crate::models::resolve(&crate::models::nanotrack_v2(), param)
+        .map_err(|e| TrackError::Unavailable(e.to_string()))
 }
 
 /// Accumulated time per stage since construction (for profiling). With several lanes the crop,

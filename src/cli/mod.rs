@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod demo;
 pub mod eval;
+pub mod models;
 pub mod serve;
 pub mod synth;
 pub mod track;
@@ -22,6 +23,8 @@ pub enum Command {
     Demo(demo::DemoArgs),
     /// Write a synthetic sequence in VOT layout.
     Synth(synth::SynthArgs),
+    /// List the network files of the learned presets and where they are found; `fetch` them.
+    Models(models::ModelsArgs),
 }
 
 impl Command {
@@ -34,6 +37,7 @@ impl Command {
             Command::Bench(a) => bench::run(a),
             Command::Demo(a) => demo::run(a),
             Command::Synth(a) => synth::run(a),
+            Command::Models(a) => models::run(a),
         }
     }
 }

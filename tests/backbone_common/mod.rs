@@ -12,18 +12,15 @@ pub fn model_dir() -> Option<PathBuf> {
     let root = std::env::var_os("ROTRACK_MODELS")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/models"));
-    let dir = resolve_model_dir(Some(&root)).ok()?;
-    if dir
-        .join(rotrack::backbone::network::BACKBONE_FILE)
-        .is_file()
-    {
-        Some(dir)
-    } else {
-        eprintln!(
-            "SKIPPED: NanoTrack v2 models not found under {} (set ROTRACK_MODELS)",
-            root.display()
-        );
-        None
+    match resolve_model_dir(Some(&root)) {
+        Ok(dir) => Some(dir),
+        Err(e) => {
+            eprintln!(
+                "SKIPPED: NanoTrack v2 models not found under {} (set ROTRACK_MODELS): {e}",
+                root.display()
+            );
+            None
+        }
     }
 }
 
