@@ -33,7 +33,8 @@ impl Default for Range {
 /// Arguments of `rotrack eval`.
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
-    /// Results directories written by `rotrack track` (shards merged: every file in a directory counts).
+    /// Results directories written by `rotrack track` (shards merged: every file in a directory
+    /// counts) or by `vot evaluate` (`WS/results/<tracker>/<experiment>`, text or binary).
     #[arg(required = true)]
     pub results: Vec<PathBuf>,
     /// The dataset (or single sequence) the results are for.

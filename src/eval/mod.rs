@@ -1,4 +1,5 @@
-//! Evaluation: datasets, VOT-compatible overlap, one-pass and supervised experiments, metrics, reports.
+//! Evaluation: datasets, VOT-compatible overlap, one-pass and supervised experiments, metrics,
+//! reports, result files (rotrack's and the VOT toolkit's).
 
 pub mod dataset;
 pub mod experiment;
@@ -7,6 +8,7 @@ pub mod overlap;
 pub mod region;
 pub mod report;
 pub mod results;
+pub mod trajectory_bin;
 
 pub use dataset::{DatasetError, Sequence};
 pub use experiment::{ExperimentConfig, Mode, Trajectory};
@@ -41,7 +43,8 @@ pub enum EvalError {
 }
 
 /// Scores every sequence of `seqs` that has results under `root` (a `rotrack track --out`
-/// directory; shards written into the same directory merge naturally). One-pass trajectories give
+/// directory, or an experiment folder of a VOT toolkit workspace such as
+/// `results/<tracker>/unsupervised`; shards written into the same directory merge naturally). One-pass trajectories give
 /// the one-pass scores, supervised ones the supervised scores.
 pub fn evaluate(
     root: &Path,

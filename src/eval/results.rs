@@ -3,10 +3,13 @@
 //! (seconds per frame, decoding included, as the toolkit times a TraX tracker),
 //! `<seq>_001_tracker_time.value` (tracker only), `<seq>_001_confidence.value`, and
 //! `<seq>_001_run.json` (mode and parameters). Files are written atomically (temp file + rename).
+//! Reading also takes the toolkit's binary `<seq>_001.bin` ([`super::trajectory_bin`]) when there
+//! is no `.txt`, as vot-toolkit 0.9.0 does.
 
 use super::dataset::{DatasetError, read_regions};
 use super::experiment::{Mode, Trajectory};
 use super::region::Region;
+use super::trajectory_bin;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -130,14 +133,19 @@ fn read_values(path: &Path) -> Result<Vec<Option<f64>>, DatasetError> {
     Ok(text.lines().map(|l| l.trim().parse::<f64>().ok()).collect())
 }
 
-/// Reads one sequence's results; `Ok(None)` when `root` has no results for it.
+/// Reads one sequence's results (the `.txt` trajectory, else the `.bin` one); `Ok(None)` when
+/// `root` has neither for it.
 pub fn read(root: &Path, seq: &str) -> Result<Option<StoredRun>, DatasetError> {
     let b = base(root, seq);
     let txt = with_suffix(&b, ".txt");
-    if !txt.is_file() {
+    let bin = with_suffix(&b, ".bin");
+    let regions = if txt.is_file() {
+        read_regions(&txt)?
+    } else if bin.is_file() {
+        trajectory_bin::read(&bin)?
+    } else {
         return Ok(None);
-    }
-    let regions = read_regions(&txt)?;
+    };
     let info_path = with_suffix(&b, "_run.json");
     let info = if info_path.is_file() {
         let text = std::fs::read_to_string(&info_path).map_err(|source| DatasetError::Io {

@@ -4,7 +4,9 @@
 //! samples are scaled to `0..=255` (`v / 257`). Before decoding, the header dimensions are read
 //! and images above [`MAX_SIDE`] pixels per side or [`MAX_PIXELS`] pixels in all are refused with
 //! [`DecodeError::TooLarge`]; the decoder also runs under the same limits. Empty, truncated or
-//! unrecognised data give [`DecodeError::Format`], never a panic.
+//! unrecognised data give [`DecodeError::Format`], never a panic. A JPEG that decodes but is
+//! damaged (its data ends before the end-of-image marker, as when a file was cut short) gives
+//! what could be decoded and one `tracing` warning naming the file ([`jpeg_damage`]).
 //!
 //! JPEG goes straight through `zune-jpeg` (the decoder the `image` crate wraps, with the same
 //! options), skipping the format guess, the second header parse and the `DynamicImage`; other
@@ -135,6 +137,48 @@ pub fn decode_with(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Pla
 /// Start of every JPEG stream (SOI marker and the next marker's first byte), as `image` guesses it.
 const JPEG_MAGIC: [u8; 3] = [0xFF, 0xD8, 0xFF];
 
+/// What is wrong with a JPEG stream that a tolerant decoder still decodes, or `None` when it is
+/// whole: data that ends before the end-of-image marker that must follow the first scan
+/// (libjpeg's "premature end of data"). Markers are walked by their lengths up to the first scan,
+/// so an EXIF thumbnail's own end marker does not count, and anything after the end marker
+/// (camera trailers, motion-photo video) is allowed.
+pub fn jpeg_damage(bytes: &[u8]) -> Option<String> {
+    const SOS: u8 = 0xDA;
+    const EOI: [u8; 2] = [0xFF, 0xD9];
+    let premature = |what: &str| {
+        Some(format!(
+            "premature end of data ({} bytes, {what}): the file looks truncated",
+            bytes.len()
+        ))
+    };
+    let mut at = 2; // after SOI
+    loop {
+        // Fill bytes (0xFF) may precede a marker.
+        while bytes.get(at) == Some(&0xFF) && bytes.get(at + 1) == Some(&0xFF) {
+            at += 1;
+        }
+        let (Some(&0xFF), Some(&marker)) = (bytes.get(at), bytes.get(at + 1)) else {
+            return premature("cut inside the headers");
+        };
+        if marker == EOI[1] {
+            return premature("no image scan before the end marker");
+        }
+        let Some(len) = bytes.get(at + 2..at + 4) else {
+            return premature("cut inside the headers");
+        };
+        let end = at + 2 + u16::from_be_bytes([len[0], len[1]]) as usize;
+        if marker == SOS {
+            let scan = bytes.get(end..).unwrap_or_default();
+            return if scan.windows(2).any(|w| w == EOI) {
+                None
+            } else {
+                premature("no end-of-image marker")
+            };
+        }
+        at = end;
+    }
+}
+
 /// The size check shared by both paths.
 fn check_size(
     name: &str,
@@ -198,6 +242,9 @@ fn decode_jpeg(bytes: &[u8], name: &str, opts: &DecodeOptions) -> Result<Planar,
     };
     dec.set_options(options.jpeg_set_out_colorspace(out_cs));
     let raw = dec.decode().map_err(|e| fmt(e.to_string()))?;
+    if let Some(problem) = jpeg_damage(bytes) {
+        tracing::warn!("image {name}: {problem}; decoded what is there");
+    }
     let (stride, used) = match out_cs {
         ColorSpace::Luma => (1, 1),
         ColorSpace::LumaA => (2, 1),

@@ -268,6 +268,28 @@ def test_explicit_fds_leave_stdin_and_stdout_untouched(fds_session):
     assert res["stdin_blocking"] and res["stdout_blocking"], res
 
 
+def test_truncated_jpeg_is_tracked_with_one_warning(box_seq, tmp_path):
+    """A frame cut to a third of its bytes is decoded as far as it goes and tracked; the log (stderr,
+    kept apart from the protocol by the explicit fds) has one warning naming the file."""
+    frames = list(box_seq.frames[:5])
+    with open(frames[2], "rb") as f:
+        data = f.read()
+    assert data[:2] == b"\xff\xd8", "the test sequence is expected to be JPEG"
+    cut = tmp_path / "00000003.jpg"
+    cut.write_bytes(data[:len(data) // 3])
+    frames[2] = str(cut)
+    steps = [{"op": "init", "image": frames[0], "objects": [rect(box_seq.truth[0])]}]
+    steps += [{"op": "frame", "image": f} for f in frames[1:]] + [{"op": "quit"}]
+    res = run_session(steps=steps, fds=True)
+    assert_ok(res)
+    assert len(res["replies"]) == 5
+    for reply in res["replies"]:
+        assert_region(single(reply))
+    log = res["output"]
+    assert log.count("premature end of data") == 1, log
+    assert str(cut) in log, log
+
+
 def serve_with_env(extra_env, pass_fds=()):
     env = dict(os.environ)
     env.update(extra_env)

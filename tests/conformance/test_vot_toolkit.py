@@ -14,11 +14,12 @@ import configparser
 import json
 import os
 import re
+import subprocess
 import sys
 
 import pytest
 
-from helpers import REPO, reference_ini, run_vot, synth_rotating, vot_dataset
+from helpers import REPO, reference_ini, rotrack_bin, run_vot, synth_rotating, vot_dataset
 
 TRACKER_INI = os.path.join(REPO, "tracker.ini")
 IDENT = re.compile(r"^[a-zA-Z0-9-_]+$")
@@ -135,13 +136,42 @@ def test_reference_trackers_calibrate_the_workspace(vot_env, tmp_path):
     assert acc["oracle_poly"] > 0.999, acc
 
 
-def test_vot_evaluate_and_analysis_accuracy(vot_env, tmp_path):
-    ws = tmp_path / "ws"
+@pytest.fixture(scope="module")
+def rotrack_workspace(vot_env, tmp_path_factory):
+    """A workspace where `vot evaluate` ran rotrack (unsupervised) and `vot analysis` scored it."""
+    ws = tmp_path_factory.mktemp("rotrack-ws") / "ws"
     vot_dataset.write_workspace(str(ws), [TRACKER_INI], ["unsupervised"])
     acc = evaluate(ws, ["rotrack"], vot_env, "rotrack")
+    return ws, acc
+
+
+def test_vot_evaluate_and_analysis_accuracy(rotrack_workspace):
+    _, acc = rotrack_workspace
     print("unsupervised accuracy:", acc)
     assert acc["rotrack"] > MIN_ACCURACY, "accuracy %.4f <= bound %.2f (echo 0.0915, oracle 1.0)" % (
         acc["rotrack"], MIN_ACCURACY)
+
+
+def test_rotrack_eval_scores_the_toolkit_results(rotrack_workspace, tmp_path):
+    """`rotrack eval` reads the toolkit's own result files (binary trajectories in 0.9.0) and its mean IoU
+    equals the accuracy `vot analysis` reports (burnin 1: the initialisation frame alone is left out)."""
+    ws, acc = rotrack_workspace
+    results = os.path.join(ws, "results", "rotrack", "unsupervised")
+    for seq in ("box_a", "rot_b"):
+        files = set(os.listdir(os.path.join(results, seq)))
+        assert seq + "_001.bin" in files and seq + "_001.txt" not in files, files
+        assert seq + "_001_confidence.value" in files and seq + "_001_time.value" in files, files
+    scores = tmp_path / "scores.json"
+    proc = subprocess.run([rotrack_bin(), "eval", results, "--data", os.path.join(ws, "sequences"),
+                           "--json", str(scores)], capture_output=True, timeout=300)
+    out = proc.stdout.decode() + proc.stderr.decode()
+    assert proc.returncode == 0, out
+    with open(scores) as f:
+        result = json.load(f)["results"][0]
+    print("rotrack eval on the toolkit's results:", result["one_pass"]["mean_iou"], "vot analysis:", acc["rotrack"])
+    assert result["sequences"] == 2, result
+    assert abs(result["one_pass"]["mean_iou"] - acc["rotrack"]) < 1e-4, (result["one_pass"], acc)
+    assert result["fps_total"] and result["fps_total"] > 0, "the _time.value files were not read: %r" % result
 
 
 # ----------------------------------------------------------------------------------- rotrack synth
