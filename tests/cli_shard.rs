@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 const FRAMES: usize = 12;
+/// Engine variables given to one run.
+type Vars = Vec<(&'static str, String)>;
 const ENGINE_VARS: [&str; 4] = [
     "SLURM_ARRAY_TASK_ID",
     "SLURM_ARRAY_TASK_MIN",
@@ -121,7 +123,7 @@ fn missing_or_bad_environment_is_a_clear_error() {
     let tmp = tempfile::tempdir().unwrap();
     let data = dataset(tmp.path());
     let out = tmp.path().join("out");
-    let cases: [(&str, Vec<(&str, String)>, &str); 3] = [
+    let cases: [(&str, Vars, &str); 3] = [
         ("auto", vec![], "neither SLURM_ARRAY_TASK_ID"),
         (
             "auto",
