@@ -28,7 +28,7 @@ use scoring::{Scored, argmax, grid_point, hanning, upright};
 use target::Target;
 
 use crate::backbone::network::{
-    BACKBONE_FILE, CHANNELS, EXEMPLAR, HeadOutput, INSTANCE, Networks, SCORE_CELLS, TEMPLATE_CELLS,
+    CHANNELS, EXEMPLAR, HeadOutput, INSTANCE, Networks, SCORE_CELLS, TEMPLATE_CELLS,
 };
 use crate::geometry::{Point, RotatedRect, wrap_angle};
 use crate::imaging::Planar;
@@ -37,10 +37,6 @@ use crate::tracking::{Estimate, TrackError, Tracker};
 
 /// Pixels of the search crop per score-map cell (the backbone's total stride).
 pub const STRIDE: f64 = 16.0;
-/// Environment variable naming the model directory when [`LearnedParams::model_dir`] is unset.
-pub const MODELS_ENV: &str = "ROTRACK_MODELS";
-/// Sub-directory of a models root that holds the NanoTrack v2 files.
-pub const NANO_SUBDIR: &str = "nanotrackv2";
 /// Smallest target side kept by the size update (pixels).
 const MIN_SIDE: f64 = 10.0;
 
@@ -49,25 +45,11 @@ pub fn build(params: &LearnedParams) -> Result<Box<dyn Tracker>, TrackError> {
     Ok(Box::new(NanoTracker::new(params.clone())?))
 }
 
-/// Resolves the model directory: the parameter, else `ROTRACK_MODELS`; either may name the
-/// folder with the ONNX files or a models root holding `nanotrackv2/`.
+/// Resolves the model directory: the parameter, else `ROTRACK_MODELS`, else the user cache (see
+/// [`crate::models`]); an error says how to get files that are missing.
 pub fn resolve_model_dir(param: Option<&Path>) -> Result<PathBuf, TrackError> {
-    let base = match param {
-        Some(p) => p.to_path_buf(),
-        None => std::env::var_os(MODELS_ENV)
-            .map(PathBuf::from)
-            .ok_or_else(|| {
-                TrackError::Unavailable(format!(
-                    "no model directory: set model_dir or the {MODELS_ENV} environment variable"
-                ))
-            })?,
-    };
-    let nested = base.join(NANO_SUBDIR);
-    if !base.join(BACKBONE_FILE).is_file() && nested.join(BACKBONE_FILE).is_file() {
-        Ok(nested)
-    } else {
-        Ok(base)
-    }
+    crate::models::resolve(&crate::models::nanotrack_v2(), param)
+        .map_err(|e| TrackError::Unavailable(e.to_string()))
 }
 
 /// NanoTrack v2 with optional D, S, R. See [`LearnedParams`].
