@@ -1,9 +1,9 @@
-//! `rotrack track`: runs a preset over a sequence or a dataset (sequences in parallel) and writes
-//! VOT-layout results, one atomic set of files per sequence.
+//! `rotrack track`: runs a preset over a sequence, a dataset (sequences in parallel) or a video
+//! file (from `--init`) and writes VOT-layout results, one atomic set of files per sequence.
 
 use crate::eval::experiment::{self, ExperimentConfig, Mode};
 use crate::eval::results::{self, RunInfo};
-use crate::eval::{Sequence, dataset};
+use crate::eval::{Region, Sequence, dataset, video};
 use crate::tracking::{self, Params};
 use anyhow::{Context, bail};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -42,7 +42,7 @@ impl std::str::FromStr for Shard {
 /// Arguments of `rotrack track`.
 #[derive(Debug, clap::Args)]
 pub struct TrackArgs {
-    /// A sequence directory (VOT or OTB layout) or a dataset directory.
+    /// A sequence directory (VOT or OTB layout), a dataset directory, or a video file.
     pub path: PathBuf,
     /// Parameter preset.
     #[arg(long, default_value = "default")]
@@ -65,6 +65,45 @@ pub struct TrackArgs {
     /// Re-run sequences that already have results.
     #[arg(long)]
     pub force: bool,
+    #[command(flatten)]
+    pub start: VideoStart,
+}
+
+/// Where tracking starts in a video file.
+#[derive(Debug, Clone, clap::Args)]
+pub struct VideoStart {
+    /// Video files: the initial region, `x,y,w,h` or 8 numbers (4 corner points).
+    #[arg(long, value_name = "REGION")]
+    pub init: Option<String>,
+    /// Video files: the frame (counted from 0) that `--init` is on; tracking starts there.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub init_frame: usize,
+}
+
+impl VideoStart {
+    /// The initial region, required for a video.
+    pub fn region(&self) -> anyhow::Result<Region> {
+        let text = self
+            .init
+            .as_deref()
+            .context("a video needs --init x,y,w,h (or 8 numbers for a polygon)")?;
+        let region = Region::parse(text).with_context(|| format!("--init '{text}'"))?;
+        match region {
+            Region::Rect(_) | Region::Polygon(_) => Ok(region),
+            _ => bail!("--init '{text}' is not a rectangle or a polygon"),
+        }
+    }
+
+    /// Refuses `--init`/`--init-frame` for sequence folders, which carry their ground truth.
+    pub fn refuse_for_folders(&self, path: &Path) -> anyhow::Result<()> {
+        if self.init.is_some() || self.init_frame != 0 {
+            bail!(
+                "--init and --init-frame are for video files; {} is a folder with its own ground truth",
+                path.display()
+            );
+        }
+        Ok(())
+    }
 }
 
 /// The preset with `key=value` overrides applied.
@@ -168,6 +207,10 @@ pub fn track_all(
 /// Runs `rotrack track`.
 pub fn run(args: TrackArgs) -> anyhow::Result<i32> {
     let p = params(&args.preset, &args.set)?;
+    if args.path.is_file() {
+        return track_video(&args, &p);
+    }
+    args.start.refuse_for_folders(&args.path)?;
     let dirs = select(&args.path, args.shard)?;
     if dirs.is_empty() {
         bail!("no sequences selected in {}", args.path.display());
@@ -205,4 +248,74 @@ pub fn run(args: TrackArgs) -> anyhow::Result<i32> {
         }
     );
     Ok(if failed.is_empty() { 0 } else { 1 })
+}
+
+/// `rotrack track clip.mp4 --init ...`: one video, results under `<out>/<file stem>/`.
+fn track_video(args: &TrackArgs, p: &Params) -> anyhow::Result<i32> {
+    let init = args.start.region()?;
+    let name = args
+        .path
+        .file_stem()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    if !args.force && results::regions_path(&args.out, &name).is_file() {
+        println!(
+            "{} already has results in {} (use --force to redo)",
+            name,
+            args.out.display()
+        );
+        return Ok(0);
+    }
+    let mut tracker = tracking::build(p)?;
+    let run = video::track(
+        tracker.as_mut(),
+        &args.path,
+        init,
+        args.start.init_frame,
+        &ExperimentConfig::new(args.mode),
+        &mut |_| {},
+    )?;
+    let info = RunInfo {
+        mode: args.mode,
+        preset: args.preset.clone(),
+        params: serde_json::to_value(p)?,
+    };
+    results::write(&args.out, &run.seq.name, &run.traj, &info)
+        .with_context(|| format!("writing {name}"))?;
+    println!("{}", video_summary(&run, &args.preset));
+    println!(
+        "  results: {}",
+        results::regions_path(&args.out, &name).display()
+    );
+    Ok(0)
+}
+
+/// One line on a tracked video: size, rate, frames run and speed (decode included).
+pub fn video_summary(run: &video::VideoRun, preset: &str) -> String {
+    let i = &run.info;
+    let frames_run = run.traj.tracker_time.iter().flatten().count();
+    let tracker_secs: f64 = run.traj.tracker_time.iter().flatten().sum();
+    format!(
+        "video '{}': {} frames {}x{} at {}, tracked {} from frame {} with preset {}: {:.1} fps end to end (decode included), {:.1} fps in the tracker",
+        run.seq.name,
+        i.frames,
+        i.width,
+        i.height,
+        i.fps
+            .map(|f| format!("{f:.3} fps"))
+            .unwrap_or_else(|| "an unknown rate".into()),
+        frames_run,
+        run.traj
+            .tracker_time
+            .iter()
+            .position(Option::is_some)
+            .unwrap_or(0),
+        preset,
+        run.fps_end_to_end(),
+        if tracker_secs > 0.0 {
+            frames_run as f64 / tracker_secs
+        } else {
+            0.0
+        },
+    )
 }

@@ -1,8 +1,10 @@
 //! Sequences and datasets on disk: the VOT layout (`color/%08d.jpg` or the `sequence` file's
 //! `channels.color`, `groundtruth.txt`, `list.txt`) and the OTB layout (`img/%04d.jpg`,
-//! `groundtruth_rect.txt`, comma, tab or space separated).
+//! `groundtruth_rect.txt`, comma, tab or space separated); a video file with one initial region
+//! ([`Sequence::from_video`]).
 
 use super::region::{Region, RegionError};
+use crate::imaging::video::VideoInfo;
 use std::path::{Path, PathBuf};
 
 /// Why a sequence or dataset could not be read.
@@ -64,6 +66,42 @@ impl Sequence {
         } else {
             Err(DatasetError::NotASequence(dir.display().to_string()))
         }
+    }
+
+    /// A video as a sequence annotated only on `init_frame` (0-based) with `init`. There are no
+    /// image files: `frames` name the frames `clip.mp4#N` (1-based) for messages, and the pixels
+    /// come from [`crate::imaging::video::VideoReader`].
+    pub fn from_video(
+        info: &VideoInfo,
+        init: Region,
+        init_frame: usize,
+    ) -> Result<Self, DatasetError> {
+        let path = &info.path;
+        if init_frame >= info.frames {
+            return Err(invalid(
+                path,
+                format!(
+                    "initial frame {init_frame} is past the last frame ({} frames, counted from 0)",
+                    info.frames
+                ),
+            ));
+        }
+        if init.to_rotated().is_err() {
+            return Err(invalid(
+                path,
+                format!("the initial region '{}' has no area", init.to_text()),
+            ));
+        }
+        let name = path
+            .file_stem()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| path.display().to_string());
+        let frames = (1..=info.frames)
+            .map(|i| PathBuf::from(format!("{}#{i}", path.display())))
+            .collect();
+        let mut groundtruth = vec![Region::Special(Region::UNKNOWN); info.frames];
+        groundtruth[init_frame] = init;
+        Self::finish(name, path, frames, groundtruth, (info.width, info.height))
     }
 
     fn load_vot(dir: &Path, name: String) -> Result<Self, DatasetError> {

@@ -7,6 +7,7 @@ pub mod overlap;
 pub mod region;
 pub mod report;
 pub mod results;
+pub mod video;
 
 pub use dataset::{DatasetError, Sequence};
 pub use experiment::{ExperimentConfig, Mode, Trajectory};

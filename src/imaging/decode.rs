@@ -232,6 +232,24 @@ pub fn to_planar(img: &DynamicImage, grey: bool) -> Planar {
     }
 }
 
+/// Converts 8-bit pixels laid out `(height, width, channels)` with any strides (1 grey channel,
+/// 3 RGB, or 4 RGBA whose alpha is dropped) into a [`Planar`] frame with the values decoding an
+/// image file of the same pixels gives; `None` for another channel count.
+pub fn from_hwc(pixels: ndarray::ArrayView3<u8>) -> Option<Planar> {
+    let (h, w, c) = pixels.dim();
+    let used = match c {
+        1 => 1,
+        3 | 4 => 3,
+        _ => return None,
+    };
+    let src = pixels.slice_move(ndarray::s![.., .., ..used]);
+    let mut out = Planar::zeros((used, h, w));
+    ndarray::Zip::from(&mut out)
+        .and(src.permuted_axes([2, 0, 1]))
+        .for_each(|o, &v| *o = f32::from(v));
+    Some(out)
+}
+
 /// Splits interleaved samples (`stride` per pixel, 1 to 4, the first `used` of them kept) into
 /// planes, multiplying by `k`; with `grey`, colour is reduced to luma.
 fn planes<T: Copy + Into<f32>>(
