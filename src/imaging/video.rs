@@ -44,7 +44,8 @@ pub struct VideoInfo {
     pub height: u32,
     /// Frames per second (the stream's average rate; `None` when the file does not say).
     pub fps: Option<f64>,
-    /// Number of frames (packets of the stream, counted by demuxing, without decoding).
+    /// Number of frames: the container's count where it keeps one (MP4), else the packets of
+    /// the stream counted by demuxing (without decoding).
     pub frames: usize,
 }
 
@@ -55,7 +56,7 @@ pub fn probe(path: &Path) -> Result<VideoInfo, VideoError> {
         .args(["-v", "error", "-select_streams", "v:0", "-count_packets"])
         .args([
             "-show_entries",
-            "stream=width,height,avg_frame_rate,nb_read_packets",
+            "stream=width,height,avg_frame_rate,nb_frames,nb_read_packets",
         ])
         .args(["-of", "default=noprint_wrappers=1"])
         .arg(path)
@@ -92,7 +93,12 @@ pub fn probe(path: &Path) -> Result<VideoInfo, VideoError> {
             "frame size {width}×{height} is above {MAX_PIXELS} pixels"
         )));
     }
-    let frames = number("nb_read_packets")? as usize;
+    // The container's own count when it has one (MP4), so that a cut file shows as cut; else
+    // the packets the demuxer found (Matroska, raw streams).
+    let frames = match number("nb_frames") {
+        Ok(n) if n > 0 => n,
+        _ => number("nb_read_packets")?,
+    } as usize;
     if frames == 0 {
         return Err(unreadable("the video stream has no frames".into()));
     }
