@@ -235,3 +235,34 @@ fn missing_ffmpeg_is_a_clear_error() {
     );
     assert!(!tmp.path().join("out").exists());
 }
+
+#[test]
+#[ignore = "needs ffmpeg and ffprobe on PATH (Debian: apt-get install ffmpeg)"]
+fn demo_draws_a_clip_into_an_mp4_and_a_gif() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (seq, clip) = clip(tmp.path());
+    let init = &groundtruth(&seq)[0];
+    let out = tmp.path().join("demo");
+    for picture in ["mp4", "gif"] {
+        let said = ok(rotrack(&[
+            "demo",
+            &s(&clip),
+            "--init",
+            init,
+            "--picture",
+            picture,
+            "--out",
+            &s(&out),
+        ]));
+        assert!(said.contains(&format!("demo.{picture}")), "{said}");
+    }
+    let drawn = video::probe(&out.join("demo.mp4")).unwrap();
+    assert_eq!(
+        (drawn.frames, drawn.width, drawn.height),
+        (FRAMES, 320, 240)
+    );
+    assert_eq!(drawn.fps, Some(25.0));
+    assert!(image::image_dimensions(out.join("demo.gif")).is_ok());
+    assert!(!out.join("demo.mp4.part").exists());
+    assert_eq!(result_lines(&out.join("results"), "clip").len(), FRAMES);
+}

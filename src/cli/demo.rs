@@ -1,11 +1,13 @@
-//! `rotrack demo`: tracks a synthetic rotating sequence (or a given one), prints the score and
-//! draws ground truth (green) and tracker output (red) into an animated GIF or a PNG contact sheet.
+//! `rotrack demo`: tracks a synthetic rotating sequence (or a given one, or a video file from
+//! `--init`), prints the score and draws ground truth (green) and tracker output (red) into an
+//! animated GIF, a PNG contact sheet or an MP4.
 
-use super::track::params;
+use super::track::{VideoStart, params, video_summary};
 use crate::eval::experiment::{self, ExperimentConfig, Mode, Trajectory};
 use crate::eval::metrics::{self, OnePass};
 use crate::eval::results::{self, RunInfo};
-use crate::eval::{Region, Sequence, dataset};
+use crate::eval::{Region, Sequence, dataset, video};
+use crate::imaging::video::VideoReader;
 use crate::synth::{self, SynthConfig};
 use crate::tracking;
 use anyhow::{Context, bail};
@@ -20,12 +22,15 @@ pub enum Picture {
     Gif,
     /// PNG contact sheet of 12 evenly spaced frames.
     Png,
+    /// H.264 MP4 of every frame at the source's frame rate (encoded by ffmpeg).
+    Mp4,
 }
 
 /// Arguments of `rotrack demo`.
 #[derive(Debug, clap::Args)]
 pub struct DemoArgs {
-    /// A sequence directory (VOT or OTB layout); default: a generated rotating sequence.
+    /// A sequence directory (VOT or OTB layout) or a video file; default: a generated rotating
+    /// sequence.
     pub path: Option<PathBuf>,
     /// Parameter preset.
     #[arg(long, default_value = "default")]
@@ -42,6 +47,8 @@ pub struct DemoArgs {
     /// Frames of the generated sequence.
     #[arg(long)]
     pub frames: Option<usize>,
+    #[command(flatten)]
+    pub start: VideoStart,
 }
 
 /// Mean absolute angle difference in degrees, modulo 180° (a rectangle turned by 180° is the same).
@@ -61,6 +68,12 @@ pub fn run(args: DemoArgs) -> anyhow::Result<i32> {
     let p = params(&args.preset, &args.set)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
+    if let Some(path) = args.path.as_deref().filter(|p| p.is_file()) {
+        return run_video(&args, &p, path);
+    }
+    if let Some(path) = &args.path {
+        args.start.refuse_for_folders(path)?;
+    }
     let (seq_dir, what) = match &args.path {
         Some(path) => {
             let dirs = dataset::sequence_dirs(path)?;
@@ -109,11 +122,13 @@ pub fn run(args: DemoArgs) -> anyhow::Result<i32> {
     let angle = angle_error_deg(&traj.regions, &seq.groundtruth);
     let tracker_secs: f64 = traj.tracker_time.iter().flatten().sum();
     let total_secs: f64 = traj.total_time.iter().flatten().sum();
-    let picture = match args.picture {
-        Picture::Gif => args.out.join("demo.gif"),
-        Picture::Png => args.out.join("demo.png"),
+    let picture = picture_path(&args.out, args.picture);
+    let mut frame = |i: usize| -> anyhow::Result<RgbImage> {
+        Ok(image::open(&seq.frames[i])
+            .with_context(|| format!("reading {}", seq.frames[i].display()))?
+            .to_rgb8())
     };
-    draw(&seq, &traj, args.picture, &picture)?;
+    draw(&seq, &traj, args.picture, &picture, None, &mut frame)?;
 
     println!(
         "{} '{}': {} frames {}x{}, preset {}",
@@ -188,10 +203,16 @@ fn draw_polygon(img: &mut RgbImage, pts: &[(f64, f64)], colour: Rgb<u8>, thick: 
     }
 }
 
-fn annotated(seq: &Sequence, traj: &Trajectory, i: usize) -> anyhow::Result<RgbImage> {
-    let mut img = image::open(&seq.frames[i])
-        .with_context(|| format!("reading {}", seq.frames[i].display()))?
-        .to_rgb8();
+/// Frame `i` of a sequence as RGB (frames are asked for in increasing order).
+type FrameSource<'a> = dyn FnMut(usize) -> anyhow::Result<RgbImage> + 'a;
+
+fn annotated(
+    seq: &Sequence,
+    traj: &Trajectory,
+    i: usize,
+    frame: &mut FrameSource,
+) -> anyhow::Result<RgbImage> {
+    let mut img = frame(i)?;
     if let Some(g) = polygon(&seq.groundtruth[i]) {
         draw_polygon(&mut img, &g, Rgb([0, 220, 0]), 2);
     }
@@ -209,9 +230,23 @@ fn shrink(img: RgbImage, max_w: u32) -> RgbImage {
     image::imageops::resize(&img, max_w, h, image::imageops::FilterType::Triangle)
 }
 
-fn draw(seq: &Sequence, traj: &Trajectory, kind: Picture, path: &Path) -> anyhow::Result<()> {
+fn draw(
+    seq: &Sequence,
+    traj: &Trajectory,
+    kind: Picture,
+    path: &Path,
+    fps: Option<f64>,
+    frame: &mut FrameSource,
+) -> anyhow::Result<()> {
     let n = seq.len();
     match kind {
+        Picture::Mp4 => {
+            let mut enc = Mp4Writer::start(path, seq.size, fps.unwrap_or(25.0))?;
+            for i in 0..n {
+                enc.frame(&annotated(seq, traj, i, frame)?)?;
+            }
+            enc.finish()?;
+        }
         Picture::Gif => {
             use image::codecs::gif::{GifEncoder, Repeat};
             let stride = n.div_ceil(60).max(1);
@@ -222,7 +257,7 @@ fn draw(seq: &Sequence, traj: &Trajectory, kind: Picture, path: &Path) -> anyhow
             let delay = image::Delay::from_numer_denom_ms(40 * stride as u32, 1);
             for i in (0..n).step_by(stride) {
                 let img: RgbaImage =
-                    image::DynamicImage::ImageRgb8(shrink(annotated(seq, traj, i)?, 480))
+                    image::DynamicImage::ImageRgb8(shrink(annotated(seq, traj, i, frame)?, 480))
                         .to_rgba8();
                 enc.encode_frame(image::Frame::from_parts(img, 0, 0, delay))?;
             }
@@ -233,7 +268,7 @@ fn draw(seq: &Sequence, traj: &Trajectory, kind: Picture, path: &Path) -> anyhow
             picks.dedup();
             let thumbs: Vec<RgbImage> = picks
                 .iter()
-                .map(|&i| annotated(seq, traj, i).map(|im| shrink(im, 240)))
+                .map(|&i| annotated(seq, traj, i, frame).map(|im| shrink(im, 240)))
                 .collect::<Result<_, _>>()?;
             let (tw, th) = (
                 thumbs.iter().map(|t| t.width()).max().unwrap_or(1),
@@ -262,4 +297,122 @@ fn draw(seq: &Sequence, traj: &Trajectory, kind: Picture, path: &Path) -> anyhow
         }
     }
     Ok(())
+}
+
+fn picture_path(out: &Path, kind: Picture) -> PathBuf {
+    out.join(match kind {
+        Picture::Gif => "demo.gif",
+        Picture::Png => "demo.png",
+        Picture::Mp4 => "demo.mp4",
+    })
+}
+
+/// `rotrack demo clip.mp4 --init ...`: tracks the video, writes its results and the picture
+/// (tracker output in red, the initial region in green on its frame).
+fn run_video(args: &DemoArgs, p: &tracking::Params, path: &Path) -> anyhow::Result<i32> {
+    let mut tracker = tracking::build(p)?;
+    let run = video::track(
+        tracker.as_mut(),
+        path,
+        args.start.region()?,
+        args.start.init_frame,
+        &ExperimentConfig::new(Mode::Ope),
+        &mut |_| {},
+    )?;
+    let results_dir = args.out.join("results");
+    let info = RunInfo {
+        mode: Mode::Ope,
+        preset: args.preset.clone(),
+        params: serde_json::to_value(p)?,
+    };
+    results::write(&results_dir, &run.seq.name, &run.traj, &info)?;
+    let picture = picture_path(&args.out, args.picture);
+    let mut reader = VideoReader::open(path)?;
+    let (w, h) = (run.info.width, run.info.height);
+    let mut frame = |i: usize| -> anyhow::Result<RgbImage> {
+        let rgb = reader.frame_rgb(i)?.to_vec();
+        RgbImage::from_raw(w, h, rgb).context("a video frame of the wrong size")
+    };
+    draw(
+        &run.seq,
+        &run.traj,
+        args.picture,
+        &picture,
+        run.info.fps,
+        &mut frame,
+    )?;
+    println!("{}", video_summary(&run, &args.preset));
+    println!(
+        "  picture: {} (green: the initial region, red: tracker)",
+        picture.display()
+    );
+    println!("  results: {}", results_dir.display());
+    Ok(0)
+}
+
+/// An `ffmpeg` child encoding raw RGB frames from its stdin to H.264 MP4, written next to the
+/// target path and renamed into place when complete.
+struct Mp4Writer {
+    child: std::process::Child,
+    part: PathBuf,
+    path: PathBuf,
+}
+
+impl Mp4Writer {
+    fn start(path: &Path, (w, h): (u32, u32), fps: f64) -> anyhow::Result<Self> {
+        let part = path.with_extension("mp4.part");
+        let child = std::process::Command::new("ffmpeg")
+            .args(["-v", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgb24"])
+            .args([
+                "-s",
+                &format!("{w}x{h}"),
+                "-r",
+                &format!("{fps}"),
+                "-i",
+                "-",
+            ])
+            .args(["-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264"])
+            .args(["-pix_fmt", "yuv420p", "-f", "mp4"])
+            .arg(&part)
+            .stdin(std::process::Stdio::piped())
+            .spawn()
+            .context("ffmpeg not found; install FFmpeg (Debian: apt-get install ffmpeg)")?;
+        Ok(Self {
+            child,
+            part,
+            path: path.to_path_buf(),
+        })
+    }
+
+    fn frame(&mut self, img: &RgbImage) -> anyhow::Result<()> {
+        use std::io::Write;
+        self.child
+            .stdin
+            .as_mut()
+            .context("ffmpeg's input is closed")?
+            .write_all(img.as_raw())
+            .context("ffmpeg stopped while encoding")
+    }
+
+    fn finish(mut self) -> anyhow::Result<()> {
+        drop(self.child.stdin.take());
+        let status = self.child.wait()?;
+        if !status.success() {
+            let _ = std::fs::remove_file(&self.part);
+            bail!("ffmpeg could not encode {} ({status})", self.path.display());
+        }
+        std::fs::rename(&self.part, &self.path)
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+}
+
+impl Drop for Mp4Writer {
+    /// An encoder abandoned on an error: stop it and remove its partial file.
+    fn drop(&mut self) {
+        if self.child.stdin.is_some() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+            let _ = std::fs::remove_file(&self.part);
+        }
+    }
 }
