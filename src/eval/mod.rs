@@ -9,6 +9,7 @@ pub mod region;
 pub mod report;
 pub mod results;
 pub mod trajectory_bin;
+pub mod video;
 
 pub use dataset::{DatasetError, Sequence};
 pub use experiment::{ExperimentConfig, Mode, Trajectory};
