@@ -31,6 +31,17 @@ pub struct Estimate {
     pub lost: bool,
 }
 
+impl Estimate {
+    /// The estimate of an initialisation frame: the given region, fully confident.
+    pub fn initial(region: RotatedRect) -> Self {
+        Self {
+            region,
+            confidence: 1.0,
+            lost: false,
+        }
+    }
+}
+
 /// Why a tracker could not initialise or update.
 #[derive(Debug, thiserror::Error)]
 pub enum TrackError {

@@ -398,11 +398,7 @@ impl Tracker for CfTracker {
             scales,
             wide,
         });
-        Ok(Estimate {
-            region: target,
-            confidence: 1.0,
-            lost: false,
-        })
+        Ok(Estimate::initial(target))
     }
 
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {

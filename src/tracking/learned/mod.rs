@@ -683,11 +683,7 @@ impl Tracker for NanoTracker {
             fill,
             displacement,
         });
-        Ok(Estimate {
-            region,
-            confidence: 1.0,
-            lost: false,
-        })
+        Ok(Estimate::initial(region))
     }
 
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {

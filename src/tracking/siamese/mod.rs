@@ -247,11 +247,7 @@ impl Tracker for SiamTracker {
             pick: AngleCandidates::with_capacity(k),
             scales,
         });
-        Ok(Estimate {
-            region: target,
-            confidence: 1.0,
-            lost: false,
-        })
+        Ok(Estimate::initial(target))
     }
 
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {
