@@ -2,7 +2,7 @@
 //! features in the target's rotated frame, updated by a rolling average, with S, D and the CFNet
 //! variant of R (the current sampling rotated by `[−ζ, 0, +ζ]` each frame).
 //!
-//! Each (rotation, scale) sample is a [`Sample`] with its own sampler and buffers; the lanes of a
+//! Each (rotation, scale) sample is a `Sample` with its own sampler and buffers; the samples of a
 //! round run in parallel on rayon's current pool and the best one is picked afterwards in a fixed
 //! order, so the result does not depend on the number of threads. The training sample (the winning
 //! window's features moved onto the new estimate, or with `filter.reuse_search` off a window

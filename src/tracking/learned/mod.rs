@@ -1,7 +1,7 @@
 //! The learned tracker: NanoTrack v2's pretrained Siamese networks ([`crate::backbone`]) with a
 //! learned template and the paper's D, S and R consistencies as options.
 //!
-//! A frame is a fixed sequence of stages ([`NanoTracker::track`]): the crop geometry, the network
+//! A frame is a fixed sequence of stages (`NanoTracker::track`): the crop geometry, the network
 //! passes (search crops through the backbone, the head on the bank angles in use), the head's
 //! maps decoded, R's angle pick, S's scale fusion, the decoded estimate, then D, the size update,
 //! R's turn and the template update.

@@ -2,7 +2,7 @@
 //! search features over a scale pyramid, with S, D and the SiamFC variant of R (an exemplar bank
 //! rotated once at initialisation; each frame the nearest angles compete, fused around the best).
 //!
-//! Each scale of the pyramid is a [`ScaleWindow`] with its own sampler and buffers. Either every
+//! Each scale of the pyramid is a `ScaleWindow` with its own sampler and buffers. Either every
 //! window samples and extracts its own patch (the image pyramid of the paper), or the central one
 //! extracts once and the others resample its feature grid (`scale.feature_pyramid`); the colour
 //! response runs beside the central window. The windows run in parallel on rayon's current pool
