@@ -42,6 +42,13 @@ impl Estimate {
     }
 }
 
+/// The state of an initialised tracker, or the error of an update before `initialize`.
+fn initialised<S>(state: &mut Option<S>) -> Result<&mut S, TrackError> {
+    state
+        .as_mut()
+        .ok_or_else(|| TrackError::Unavailable("not initialised".into()))
+}
+
 /// Why a tracker could not initialise or update.
 #[derive(Debug, thiserror::Error)]
 pub enum TrackError {

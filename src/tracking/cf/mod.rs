@@ -404,10 +404,7 @@ impl Tracker for CfTracker {
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {
         check_frame(frame)?;
         let p = &self.params;
-        let st = self
-            .state
-            .as_mut()
-            .ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
+        let st = super::initialised(&mut self.state)?;
         let k = search(st, p, frame)?;
         let (measured, confidence) = locate(st, p, k)?;
         let lost = confidence < p.lost.threshold;

@@ -32,7 +32,10 @@ use crate::backbone::network::{
 };
 use crate::geometry::{Point, RotatedRect, wrap_angle};
 use crate::imaging::Planar;
-use crate::tracking::consistency::{AngleCandidates, Displacement, fuse_maps, nearest_angles};
+use crate::tracking::consistency::{
+    AngleCandidates, Displacement, fuse_maps, gaussian_weights, nearest_angles,
+};
+use crate::tracking::sampling::check_frame;
 use crate::tracking::{Estimate, TrackError, Tracker};
 
 /// Pixels of the search crop per score-map cell (the backbone's total stride).
@@ -427,11 +430,7 @@ fn own_boxes(
     outs[win].loc = loc;
     maps[win] = Scored::new(&outs[win], g.tw, g.th, p, hann);
     let views: Vec<ArrayView2<f32>> = maps.iter().map(|m| m.windowed.view()).collect();
-    let w = crate::tracking::consistency::gaussian_weights(
-        views.len(),
-        win as f64,
-        p.rotation.common.sigma,
-    );
+    let w = gaussian_weights(views.len(), win as f64, p.rotation.common.sigma);
     fuse_maps(&views, &w, &mut angle.map);
     runner.times.post += tp.elapsed();
     Ok(())
@@ -489,7 +488,7 @@ fn fuse_scales(
     let best = (0..n)
         .max_by(|&a, &b| peaks[a].total_cmp(&peaks[b]))
         .unwrap_or(0);
-    let w = crate::tracking::consistency::gaussian_weights(n, best as f64, s.search.sigma);
+    let w = gaussian_weights(n, best as f64, s.search.sigma);
     let views: Vec<ArrayView2<f32>> = maps.iter().map(|m| m.view()).collect();
     let mut fused = Array2::zeros((SCORE_CELLS, SCORE_CELLS));
     fuse_maps(&views, &w, &mut fused);
@@ -635,15 +634,6 @@ impl NanoTracker {
         }
         Ok(bank)
     }
-}
-
-/// A frame with no channel, row or column.
-fn check_frame(frame: &Planar) -> Result<(), TrackError> {
-    let (c, h, w) = frame.dim();
-    if c == 0 || h == 0 || w == 0 {
-        return Err(TrackError::BadFrame(format!("empty frame {c}×{h}×{w}")));
-    }
-    Ok(())
 }
 
 impl Tracker for NanoTracker {

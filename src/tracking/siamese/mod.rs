@@ -253,10 +253,7 @@ impl Tracker for SiamTracker {
     fn update(&mut self, frame: &Planar) -> Result<Estimate, TrackError> {
         check_frame(frame)?;
         let p = &self.params;
-        let st = self
-            .state
-            .as_mut()
-            .ok_or_else(|| TrackError::Unavailable("not initialised".into()))?;
+        let st = super::initialised(&mut self.state)?;
         let k = p.rotation.common.per_frame.clamp(1, st.bank.angles.len());
         nearest_angles_into(
             &st.bank.angles,
