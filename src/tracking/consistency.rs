@@ -15,6 +15,10 @@ pub struct DisplacementParams {
     pub w_angle: f64,
     /// Weight of the previous motion length d0, 0..=1 (paper 0.01, authors' code 0.202).
     pub w_dist: f64,
+    /// How far ahead of the last estimate the search window is centred, as a fraction of the last
+    /// consistent motion, 0..=1 (0: on the last estimate, as in the paper; 1: where the target
+    /// would be if it kept its last motion). Needs `enabled`.
+    pub lead: f64,
 }
 
 impl Default for DisplacementParams {
@@ -23,6 +27,7 @@ impl Default for DisplacementParams {
             enabled: true,
             w_angle: 0.105,
             w_dist: 0.202,
+            lead: 0.0,
         }
     }
 }
@@ -159,6 +164,24 @@ impl Displacement {
         self.centre = Some(out);
         out
     }
+
+    /// Where to centre the next search: `centre` moved by `lead` times the last consistent motion
+    /// (`centre` itself before any motion).
+    pub fn ahead(&self, centre: Point) -> Point {
+        let lead = self.params.lead.clamp(0.0, 1.0);
+        match self.motion {
+            Some((theta, d)) if lead > 0.0 => Point::new(
+                centre.x + lead * d * theta.cos(),
+                centre.y + lead * d * theta.sin(),
+            ),
+            _ => centre,
+        }
+    }
+}
+
+/// The centre of this frame's search: D's look-ahead from `centre` (`centre` itself without D).
+pub fn search_centre(d: Option<&Displacement>, centre: Point) -> Point {
+    d.map_or(centre, |d| d.ahead(centre))
 }
 
 /// D's step in a frame: applied to `measured`, or restarted there while the target is lost
@@ -408,6 +431,7 @@ mod tests {
             enabled: true,
             w_angle: 0.5,
             w_dist: 0.5,
+            ..DisplacementParams::default()
         };
         let mut d = Displacement::new(p);
         d.reset(Point::new(0.0, 0.0));
@@ -426,6 +450,7 @@ mod tests {
             enabled: true,
             w_angle: 0.5,
             w_dist: 0.0,
+            ..DisplacementParams::default()
         };
         let mut d = Displacement::new(p);
         d.reset(Point::new(0.0, 0.0));
@@ -450,6 +475,7 @@ mod tests {
             enabled: true,
             w_angle: 0.1,
             w_dist: 0.2,
+            ..DisplacementParams::default()
         };
         let mut d = Displacement::new(p);
         d.reset(Point::new(0.0, 0.0));
@@ -460,6 +486,32 @@ mod tests {
         // Still standing: the kept motion decays geometrically.
         let out2 = d.apply(out);
         assert!((out2.x - out.x - 0.2).abs() < 1e-9);
+    }
+
+    #[test]
+    fn search_centre_leads_by_a_fraction_of_the_last_motion() {
+        let p = DisplacementParams {
+            lead: 0.5,
+            ..DisplacementParams::default()
+        };
+        let mut d = Displacement::new(p);
+        d.reset(Point::new(10.0, 10.0));
+        // No motion yet: the search stays on the estimate.
+        assert!(near(
+            search_centre(Some(&d), Point::new(10.0, 10.0)),
+            Point::new(10.0, 10.0)
+        ));
+        let c = d.apply(Point::new(14.0, 7.0));
+        assert!(near(search_centre(Some(&d), c), Point::new(16.0, 5.5)));
+        // Lead 0 (and no D) keep the estimate.
+        let mut plain = Displacement::new(DisplacementParams::default());
+        plain.reset(Point::new(10.0, 10.0));
+        plain.apply(Point::new(14.0, 7.0));
+        assert!(near(search_centre(Some(&plain), c), c));
+        assert!(near(search_centre(None, c), c));
+        // Lost: D restarts, so the search is centred on the estimate again.
+        let c = displace(Some(&mut d), Point::new(30.0, 30.0), true);
+        assert!(near(search_centre(Some(&d), c), c));
     }
 
     #[test]

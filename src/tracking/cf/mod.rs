@@ -15,7 +15,9 @@ pub mod params;
 use ndarray::{Array2, Array3};
 use rayon::prelude::*;
 
-use super::consistency::{Displacement, displace, fuse_slices, gaussian_weights_into};
+use super::consistency::{
+    Displacement, displace, fuse_slices, gaussian_weights_into, search_centre,
+};
 use super::redetect::WideSearch;
 use super::sampling::{
     FeatureTurn, Resampler, Sampler, check_frame, clamp_to_frame, scale_factors,
@@ -45,6 +47,8 @@ struct State {
     ramp: Vec<C32>,
     fused: Array2<f32>,
     centre: Point,
+    /// Where this frame's windows are centred (D's look-ahead from `centre`).
+    look: Point,
     angle: f64,
     scale: f64,
     size: (f64, f64),
@@ -226,7 +230,7 @@ fn train_and_extract(
 ) {
     let search = Search {
         frame,
-        centre: st.centre,
+        centre: st.look,
         angle: st.angle,
         scale: st.scale,
     };
@@ -387,6 +391,7 @@ impl Tracker for CfTracker {
             spectra,
             fused: Array2::zeros((gh, gw)),
             centre,
+            look: centre,
             angle: target.angle,
             scale: 1.0,
             size: (target.w, target.h),
@@ -405,6 +410,7 @@ impl Tracker for CfTracker {
         check_frame(frame)?;
         let p = &self.params;
         let st = super::initialised(&mut self.state)?;
+        st.look = clamp_to_frame(search_centre(st.displacement.as_ref(), st.centre), frame);
         let k = search(st, p, frame)?;
         let (measured, confidence) = locate(st, p, k)?;
         let lost = confidence < p.lost.threshold;
@@ -424,10 +430,9 @@ impl Tracker for CfTracker {
             _ => measured,
         };
         let centre = displace(st.displacement.as_mut(), measured, lost);
-        let previous = st.centre;
         st.centre = clamp_to_frame(centre, frame);
         if !lost {
-            learn(st, p, frame, k, previous);
+            learn(st, p, frame, k);
         }
         let region = RotatedRect::new(
             st.centre.x,
@@ -487,21 +492,21 @@ fn locate(st: &mut State, p: &CfParams, k: usize) -> Result<(Point, f64), TrackE
         st.angle + st.rotations[ri],
         st.scale * st.scales[si],
     );
-    let measured = Point::new(st.centre.x + ox, st.centre.y + oy);
+    let measured = Point::new(st.look.x + ox, st.look.y + oy);
     Ok((measured, f64::from(peak.value)))
 }
 
 /// The angle and scale follow the winning sample `k`; the next training sample is its features
 /// moved onto the new centre (`filter.reuse_search`, small moves) or a patch sampled there.
-fn learn(st: &mut State, p: &CfParams, frame: &Planar, k: usize, previous: Point) {
+fn learn(st: &mut State, p: &CfParams, frame: &Planar, k: usize) {
     let ns = st.scales.len();
     let (ri, si) = (k / ns, k % ns);
     let (rotation, factor) = (st.rotations[ri], st.scales[si]);
     let (gh, gw) = (st.trainer.gh, st.trainer.gw);
     // The new centre in the winning sample's grid cells.
     let (dy, dx) = st.samples[k].sampler.from_frame(
-        st.centre.x - previous.x,
-        st.centre.y - previous.y,
+        st.centre.x - st.look.x,
+        st.centre.y - st.look.y,
         st.angle + rotation,
         st.scale * factor,
     );

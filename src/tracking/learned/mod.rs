@@ -33,9 +33,9 @@ use crate::backbone::network::{
 use crate::geometry::{Point, RotatedRect, wrap_angle};
 use crate::imaging::Planar;
 use crate::tracking::consistency::{
-    AngleCandidates, Displacement, fuse_maps, gaussian_weights, nearest_angles,
+    AngleCandidates, Displacement, fuse_maps, gaussian_weights, nearest_angles, search_centre,
 };
-use crate::tracking::sampling::check_frame;
+use crate::tracking::sampling::{check_frame, clamp_to_frame};
 use crate::tracking::{Estimate, TrackError, Tracker};
 
 /// Pixels of the search crop per score-map cell (the backbone's total stride).
@@ -79,7 +79,8 @@ struct Geometry {
 }
 
 impl Geometry {
-    fn of(p: &LearnedParams, t: &Target) -> Self {
+    /// The geometry of this frame's crops around `centre`.
+    fn of(p: &LearnedParams, t: &Target, centre: Point) -> Self {
         let s_z = context_side(p, t.w, t.h);
         let s_x = s_z * INSTANCE as f64 / EXEMPLAR as f64;
         Self {
@@ -87,7 +88,7 @@ impl Geometry {
             tw: t.w * EXEMPLAR as f64 / s_z,
             th: t.h * EXEMPLAR as f64 / s_z,
             crop_to_frame: s_x / INSTANCE as f64,
-            centre: t.centre,
+            centre,
             angle: t.angle,
         }
     }
@@ -272,7 +273,7 @@ fn pick_angle(
     };
     let mut fused_maps = Vec::new();
     let mut pick = AngleCandidates::with_capacity(maps.len());
-    let previous = Point::new(t.centre.x / cell, t.centre.y / cell);
+    let previous = Point::new(g.centre.x / cell, g.centre.y / cell);
     let r = &p.rotation.common;
     let chosen = pick.choose(
         peaks.len(),
@@ -326,7 +327,8 @@ impl NanoTracker {
     /// One update; `t` changes only after every network run succeeded.
     fn track(&mut self, frame: &Planar, t: &mut Target) -> Result<Estimate, TrackError> {
         let p = &self.params;
-        let g = Geometry::of(p, t);
+        let look = clamp_to_frame(search_centre(t.displacement.as_ref(), t.centre), frame);
+        let g = Geometry::of(p, t, look);
         let scales = ScalePlan::new(p, g.s_x);
         let heads = HeadPlan::new(p, t);
         let fill = if p.fill_each_frame {
@@ -338,6 +340,7 @@ impl NanoTracker {
         let passes = SearchPasses {
             frame,
             target: t,
+            centre: look,
             sides: &scales.sides,
             channels: p.channels,
             fill,

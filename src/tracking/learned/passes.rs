@@ -10,6 +10,7 @@ use super::crop::{CropSpec, crop_into};
 use super::params::ChannelOrder;
 use super::target::Target;
 use crate::backbone::network::{BackboneError, HeadOutput, INSTANCE, Lane, Networks};
+use crate::geometry::Point;
 use crate::imaging::Planar;
 use crate::tracking::TrackError;
 
@@ -112,6 +113,8 @@ fn on_lanes<J: Sync, R: Send>(
 pub(super) struct SearchPasses<'a> {
     pub frame: &'a Planar,
     pub target: &'a Target,
+    /// Where the crops are centred (D's look-ahead from the target's centre).
+    pub centre: Point,
     pub sides: &'a [f64],
     pub channels: ChannelOrder,
     /// Crop padding (RGB order).
@@ -214,8 +217,8 @@ fn search_job(
     let t0 = Instant::now();
     let t = passes.target;
     let spec = CropSpec {
-        cx: t.centre.x,
-        cy: t.centre.y,
+        cx: passes.centre.x,
+        cy: passes.centre.y,
         side,
         angle: t.angle,
     };

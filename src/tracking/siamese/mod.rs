@@ -25,7 +25,7 @@ pub use params::SiamParams;
 use super::colour_model::ColourModel;
 use super::consistency::{
     AngleCandidates, Displacement, angle_weight, blend_angle, displace, fuse_slices,
-    gaussian_weights_into, nearest_angles_into,
+    gaussian_weights_into, nearest_angles_into, search_centre,
 };
 use super::ncc::CrossSpectra;
 use super::redetect::WideSearch;
@@ -60,6 +60,8 @@ struct State {
     /// the central window's extraction: the model is the same, bit for bit, when it is next used.
     colour_pending: Option<(RotatedRect, f32)>,
     centre: Point,
+    /// Where this frame's windows are centred (D's look-ahead from `centre`).
+    look: Point,
     base_angle: f64,
     angle: f64,
     scale: f64,
@@ -235,6 +237,7 @@ impl Tracker for SiamTracker {
             wide,
             window: centred_window(gh, gw),
             centre,
+            look: centre,
             base_angle: target.angle,
             angle: 0.0,
             scale: 1.0,
@@ -262,6 +265,7 @@ impl Tracker for SiamTracker {
             &mut st.nearest_scratch,
             &mut st.nearest,
         );
+        st.look = clamp_to_frame(search_centre(st.displacement.as_ref(), st.centre), frame);
         st.search(p, frame)?;
         st.score_angles(p);
         let (t, measured) = st.candidates(p)?;
@@ -274,7 +278,7 @@ impl Tracker for SiamTracker {
         } else {
             measured
         };
-        let (old_centre, old_scale) = (st.centre, st.scale);
+        let old_scale = st.scale;
         let centre = displace(st.displacement.as_mut(), measured, lost);
         st.centre = clamp_to_frame(centre, frame);
         if !lost {
@@ -282,7 +286,7 @@ impl Tracker for SiamTracker {
             let lr = p.scale.learning_rate;
             let win = st.scales[st.per_angle[t].0];
             st.scale = (st.scale * ((1.0 - lr) + lr * win)).clamp(p.scale.min, p.scale.max);
-            st.schedule_colour(p, old_centre, old_scale);
+            st.schedule_colour(p, old_scale);
         }
         Ok(Estimate {
             region: RotatedRect::new(
@@ -304,7 +308,7 @@ impl State {
     fn search(&mut self, p: &SiamParams, frame: &Planar) -> Result<(), TrackError> {
         let search = Search {
             frame,
-            centre: self.centre,
+            centre: self.look,
             angle: self.base_angle,
             scale: self.scale,
             exemplars: &self.bank.spectra,
@@ -428,7 +432,7 @@ impl State {
         let per_angle = &self.per_angle;
         let (maps, fused, colour) = (&self.angle_maps, &mut self.fused, &self.colour);
         let (colour_map, scales) = (&self.colour_map, &self.scales);
-        let (centre, base_angle, scale) = (self.centre, self.base_angle, self.scale);
+        let (centre, base_angle, scale) = (self.look, self.base_angle, self.scale);
         let chosen = self.pick.choose(
             per_angle.len(),
             |i| per_angle[i].1,
@@ -503,15 +507,15 @@ impl State {
 
     /// The colour model's learning on the new estimate, in the last central window's pixels
     /// (run at the start of the next colour response).
-    fn schedule_colour(&mut self, p: &SiamParams, old_centre: Point, old_scale: f64) {
+    fn schedule_colour(&mut self, p: &SiamParams, old_scale: f64) {
         if self.colour.is_none() {
             return;
         }
         let s = &self.windows[self.windows.len() / 2].sampler;
         let box_k = s.cell() as f64 / s.cell_pixels();
         let (dy, dx) = s.from_frame(
-            self.centre.x - old_centre.x,
-            self.centre.y - old_centre.y,
+            self.centre.x - self.look.x,
+            self.centre.y - self.look.y,
             self.base_angle,
             old_scale,
         );

@@ -93,8 +93,8 @@ fn variant(d: bool, s: bool, r: bool) -> SiamParams {
 
 /// `default`: `siamfc-dsr` with a tighter exemplar, a Staple-style colour model merged into the
 /// response, a rotation penalty instead of the sharpness weighting, a 12° bank, a lost state
-/// (below a cosine similarity of 0.12 the models freeze and a window twice as wide is searched)
-/// and the scales' features from one extraction.
+/// (below a cosine similarity of 0.12 the models freeze and a window twice as wide is searched),
+/// the scales' features from one extraction, and the search centred half the last motion ahead.
 pub fn default_preset() -> SiamParams {
     let mut p = variant(true, true, true);
     p.siamese.context = 0.25;
@@ -107,6 +107,7 @@ pub fn default_preset() -> SiamParams {
     p.rotation.common.step_deg = 12.0;
     p.lost.threshold = 0.12;
     p.scale.feature_pyramid = true;
+    p.displacement.lead = 0.5;
     p
 }
 
