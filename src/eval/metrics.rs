@@ -1,8 +1,11 @@
-//! Scores of trajectories against ground truth: one-pass success curve, AUC, precision at 20 px and
-//! mean IoU; supervised accuracy (burn-in after each initialisation), failures and expected average
-//! overlap (EAO). Frames whose ground truth is not annotated are skipped everywhere. Aggregates over
-//! sequences are frame-weighted: per-frame values are pooled over all sequences.
+//! Scores of trajectories against ground truth: one-pass success curve, AUC, precision at 20 px,
+//! mean IoU, mean angle error on elongated polygon ground truth ([`super::angle`]) and the upright
+//! ceiling (what the ground truth's own axis-aligned box scores); supervised accuracy (burn-in
+//! after each initialisation), failures and expected average overlap (EAO). Frames whose ground
+//! truth is not annotated are skipped everywhere. Aggregates over sequences are frame-weighted:
+//! per-frame values are pooled over all sequences.
 
+use super::angle::angle_error;
 use super::overlap::overlap;
 use super::region::Region;
 use serde::Serialize;
@@ -27,11 +30,17 @@ pub struct OnePassFrames {
     pub overlaps: Vec<f64>,
     /// Centre distance of every scored frame.
     pub distances: Vec<f64>,
+    /// IoU of the ground truth's axis-aligned bounding box against the ground truth, every scored
+    /// frame.
+    pub upright: Vec<f64>,
+    /// Angle error in degrees of the scored frames where it is defined ([`angle_error`]).
+    pub angle_errors: Vec<f64>,
 }
 
 /// Collects the scored frames of a one-pass trajectory: annotated frames where the tracker reported
 /// a region (initialisation frames and other special entries are skipped). `bounds` is the image
-/// size.
+/// size. Every scored frame also gets its [`upright_overlap`]; those where [`angle_error`] is
+/// defined (elongated 4-corner polygon ground truth, a usable predicted shape) get an angle error.
 pub fn one_pass_frames(
     traj: &[Region],
     gt: &[Region],
@@ -48,8 +57,23 @@ pub fn one_pass_frames(
             _ => f64::INFINITY,
         };
         out.distances.push(d);
+        out.upright.push(upright_overlap(g, bounds));
+        out.angle_errors.extend(angle_error(p, g));
     }
     out
+}
+
+/// IoU of a ground-truth region's own axis-aligned bounding box against it, with the overlap and
+/// image bounds of the mean IoU: 1 for a rectangle, less for a turned polygon; 0 when the region
+/// has no bounding box.
+pub fn upright_overlap(gt: &Region, bounds: Option<(u32, u32)>) -> f64 {
+    gt.bounding_box()
+        .map(|b| overlap(&Region::Rect(b), gt, bounds))
+        .unwrap_or(0.0)
+}
+
+fn mean(v: &[f64]) -> Option<f64> {
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
 /// One-pass scores.
@@ -66,6 +90,16 @@ pub struct OnePass {
     pub precision: f64,
     /// Mean IoU.
     pub mean_iou: f64,
+    /// Mean absolute angle error in degrees (modulo 180°) over the frames with elongated
+    /// 4-corner polygon ground truth and a usable predicted shape ([`angle_error`]); `None`
+    /// when there is no such frame.
+    pub angle_error_deg: Option<f64>,
+    /// Frames in the angle error.
+    pub angle_frames: usize,
+    /// Upright ceiling: mean IoU of the ground truth's axis-aligned bounding box against the
+    /// ground truth over the mean IoU's frames, what a perfect upright tracker would score
+    /// (1 on rectangle ground truth).
+    pub upright_ceiling: f64,
 }
 
 impl OnePass {
@@ -73,9 +107,13 @@ impl OnePass {
     pub fn aggregate<'a>(seqs: impl IntoIterator<Item = &'a OnePassFrames>) -> Self {
         let mut ov: Vec<f64> = Vec::new();
         let mut dist: Vec<f64> = Vec::new();
+        let mut upright: Vec<f64> = Vec::new();
+        let mut angles: Vec<f64> = Vec::new();
         for s in seqs {
             ov.extend(&s.overlaps);
             dist.extend(&s.distances);
+            upright.extend(&s.upright);
+            angles.extend(&s.angle_errors);
         }
         let n = ov.len();
         let frac = |k: usize| if n == 0 { 0.0 } else { k as f64 / n as f64 };
@@ -101,11 +139,10 @@ impl OnePass {
             auc,
             success,
             precision: frac(dist.iter().filter(|&&d| d <= PRECISION_PX).count()),
-            mean_iou: if n == 0 {
-                0.0
-            } else {
-                ov.iter().sum::<f64>() / n as f64
-            },
+            mean_iou: mean(&ov).unwrap_or(0.0),
+            angle_error_deg: mean(&angles),
+            angle_frames: angles.len(),
+            upright_ceiling: mean(&upright).unwrap_or(0.0),
         }
     }
 }
@@ -267,4 +304,92 @@ pub fn eao_score(curve: &[f64], (low, high): (usize, usize)) -> Option<f64> {
     }
     let v = curve[low..hi].iter().sum::<f64>() / (hi - low) as f64;
     v.is_finite().then_some(v)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{Point, Rect, RotatedRect};
+
+    fn turned(cx: f64, cy: f64, w: f64, h: f64, deg: f64) -> Region {
+        let r = RotatedRect::new(cx, cy, w, h, deg.to_radians());
+        Region::Polygon(r.corners().to_vec())
+    }
+
+    #[test]
+    fn upright_ceiling_of_axis_aligned_ground_truth_is_one() {
+        let gt = vec![
+            Region::Rect(Rect::new(10.0, 20.0, 40.0, 20.0)),
+            Region::Rect(Rect::new(-5.0, 90.0, 30.0, 30.0)), // partly outside the image
+            Region::Polygon(Rect::new(50.0, 50.0, 21.0, 11.0).to_polygon()),
+        ];
+        let traj = vec![Region::Rect(Rect::new(0.0, 0.0, 5.0, 5.0)); 3];
+        let f = one_pass_frames(&traj, &gt, Some((100, 100)));
+        assert_eq!(f.upright, vec![1.0; 3]);
+        let s = OnePass::aggregate([&f]);
+        assert_eq!(s.upright_ceiling, 1.0);
+        // The axis-aligned 20 × 10 polygon counts in the angle error; the predicted squares
+        // match it on either axis.
+        assert_eq!(s.angle_frames, 1);
+        assert_eq!(s.angle_error_deg, Some(0.0));
+    }
+
+    #[test]
+    fn upright_ceiling_of_a_two_to_one_box_turned_45() {
+        // Sides 2a and a turned 45° fill a 3a/√2 square box: IoU 2a² / (9a²/2) = 4/9. The
+        // rasterised overlap of a 200 × 100 box is within 0.5 % of it.
+        let gt = turned(400.0, 400.0, 201.0, 101.0, 45.0);
+        let v = upright_overlap(&gt, Some((800, 800)));
+        assert!((v - 4.0 / 9.0).abs() < 0.005, "{v}");
+        assert_eq!(upright_overlap(&Region::Special(0), None), 0.0);
+    }
+
+    #[test]
+    fn angle_and_ceiling_pool_over_frames() {
+        // Sequence A: two elongated turned frames (errors 10° and 0°) and a square one (not
+        // counted); sequence B: one elongated frame, 20° off, and an initialisation frame.
+        let a_gt = vec![
+            turned(100.0, 100.0, 41.0, 21.0, 30.0),
+            turned(100.0, 100.0, 41.0, 21.0, 60.0),
+            turned(100.0, 100.0, 31.0, 31.0, 30.0),
+        ];
+        let a_tr = vec![
+            turned(100.0, 100.0, 41.0, 21.0, 40.0),
+            turned(100.0, 100.0, 41.0, 21.0, 240.0),
+            turned(100.0, 100.0, 41.0, 21.0, 0.0),
+        ];
+        let b_gt = vec![
+            turned(100.0, 100.0, 41.0, 21.0, 0.0),
+            turned(100.0, 100.0, 41.0, 21.0, 0.0),
+        ];
+        let b_tr = vec![Region::Special(1), turned(100.0, 100.0, 41.0, 21.0, -20.0)];
+        let bounds = Some((200, 200));
+        let a = one_pass_frames(&a_tr, &a_gt, bounds);
+        let b = one_pass_frames(&b_tr, &b_gt, bounds);
+        assert_eq!(a.angle_errors.len(), 2);
+        assert_eq!(b.upright.len(), 1);
+        let s = OnePass::aggregate([&a, &b]);
+        assert_eq!(s.frames, 4);
+        assert_eq!(s.angle_frames, 3);
+        let e = s.angle_error_deg.unwrap();
+        assert!((e - 10.0).abs() < 1e-9, "{e}");
+        let want = (a.upright.iter().sum::<f64>() + b.upright[0]) / 4.0;
+        assert!((s.upright_ceiling - want).abs() < 1e-12);
+        assert!(s.upright_ceiling < 1.0 && b.upright[0] == 1.0);
+    }
+
+    #[test]
+    fn no_elongated_polygon_frames_give_no_angle_error() {
+        let gt = vec![
+            Region::Rect(Rect::new(10.0, 10.0, 40.0, 20.0)),
+            turned(100.0, 100.0, 31.0, 31.0, 30.0),
+            Region::Polygon(vec![Point::new(f64::NAN, 1.0); 4]),
+        ];
+        let traj = vec![turned(100.0, 100.0, 41.0, 21.0, 30.0); 3];
+        let f = one_pass_frames(&traj, &gt, Some((200, 200)));
+        let s = OnePass::aggregate([&f]);
+        assert_eq!((s.angle_error_deg, s.angle_frames), (None, 0));
+        let empty = OnePass::aggregate([&OnePassFrames::default()]);
+        assert_eq!((empty.angle_error_deg, empty.upright_ceiling), (None, 0.0));
+    }
 }

@@ -1,6 +1,8 @@
-//! Evaluation: datasets, VOT-compatible overlap, one-pass and supervised experiments, metrics,
-//! reports, result files (rotrack's and the VOT toolkit's).
+//! Evaluation: datasets, VOT-compatible overlap, one-pass and supervised experiments, metrics
+//! (with box orientation for the angle error), reports, result files (rotrack's and the VOT
+//! toolkit's).
 
+pub mod angle;
 pub mod dataset;
 pub mod experiment;
 pub mod metrics;

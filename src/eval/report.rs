@@ -26,12 +26,14 @@ fn opt(v: Option<f64>, digits: usize) -> String {
         .unwrap_or_else(|| "-".into())
 }
 
-/// The terminal table: one row per result set.
+/// The terminal table: one row per result set. `angle°` is the one-pass mean angle error in
+/// degrees and `upright` the upright ceiling (see [`OnePass`]); `-` where there is none.
 pub fn table(sets: &[ResultSet]) -> String {
     let header = [
-        "name", "seqs", "AUC", "prec@20", "mIoU", "acc", "fail", "EAO", "fps", "fps+dec",
+        "name", "seqs", "AUC", "prec@20", "mIoU", "angle°", "upright", "acc", "fail", "EAO", "fps",
+        "fps+dec",
     ];
-    let rows: Vec<[String; 10]> = sets
+    let rows: Vec<[String; 12]> = sets
         .iter()
         .map(|s| {
             let op = s.one_pass.as_ref();
@@ -42,6 +44,8 @@ pub fn table(sets: &[ResultSet]) -> String {
                 opt(op.map(|o| o.auc), 3),
                 opt(op.map(|o| o.precision), 3),
                 opt(op.map(|o| o.mean_iou), 3),
+                opt(op.and_then(|o| o.angle_error_deg), 1),
+                opt(op.map(|o| o.upright_ceiling), 3),
                 opt(sv.map(|o| o.accuracy), 3),
                 sv.map(|o| o.failures.to_string())
                     .unwrap_or_else(|| "-".into()),
