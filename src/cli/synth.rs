@@ -1,9 +1,10 @@
 //! `rotrack synth`: writes deterministic synthetic sequences in VOT layout (one sequence, or a
-//! dataset folder with `list.txt`).
+//! dataset folder with `list.txt`), or with `--from … --roll …` a camera-rolled real sequence.
 
-use crate::synth::{FrameFormat, SynthConfig, generate};
+use crate::synth::roll::RollSpec;
+use crate::synth::{FrameFormat, RollJob, SynthConfig, generate, roll_dataset, roll_sequence};
 use anyhow::Context;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `rotrack synth`.
 #[derive(Debug, clap::Args)]
@@ -13,7 +14,8 @@ pub struct SynthArgs {
     /// Kind of motion (default `rotating`; with `--dataset` and no `--kind`, every kind).
     #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(SynthConfig::KINDS))]
     pub kind: Option<String>,
-    /// Number of frames (the motion is stretched to keep its shape).
+    /// Number of frames (the motion is stretched to keep its shape); with `--from`, keep only the
+    /// first N frames.
     #[arg(long)]
     pub frames: Option<usize>,
     /// Random seed of textures, clutter and noise.
@@ -37,13 +39,33 @@ pub struct SynthArgs {
     /// Gaussian blur sigma (pixels).
     #[arg(long)]
     pub blur: Option<f64>,
-    /// Write a dataset: `<out_dir>/<kind>/…` per sequence and `<out_dir>/list.txt`.
+    /// Write a dataset: `<out_dir>/<kind>/…` per sequence and `<out_dir>/list.txt` (with `--from`:
+    /// `<out_dir>/<seq>_roll/…` for every sequence of the dataset `--from`).
     #[arg(long)]
     pub dataset: bool,
+    /// Roll this real VOT sequence (or dataset, with `--dataset`) instead of rendering one; the
+    /// output folder must not exist and is written all or nothing.
+    #[arg(long, requires = "roll", conflicts_with_all = ["kind", "seed", "width", "height", "grey", "noise", "blur"])]
+    pub from: Option<PathBuf>,
+    /// Camera roll about the frame centre: `steady:DEG_PER_FRAME` (θ(t) = DEG·t) or
+    /// `swing:AMPLITUDE_DEG:PERIOD_FRAMES` (θ(t) = A·sin(2πt/P)); t counts from 0, positive
+    /// angles turn +x towards +y.
+    #[arg(long, requires = "from", value_parser = parse_roll, allow_hyphen_values = true)]
+    pub roll: Option<RollSpec>,
+    /// Roll angle added at every frame (the angle of frame 0), degrees.
+    #[arg(long, requires = "roll", allow_hyphen_values = true)]
+    pub roll_start: Option<f64>,
+}
+
+fn parse_roll(s: &str) -> Result<RollSpec, String> {
+    s.parse()
 }
 
 /// Runs `rotrack synth`.
 pub fn run(args: SynthArgs) -> anyhow::Result<i32> {
+    if let (Some(src), Some(spec)) = (&args.from, args.roll) {
+        return run_roll(&args, src, spec);
+    }
     let kinds: Vec<String> = match (&args.kind, args.dataset) {
         (Some(k), _) => vec![k.clone()],
         (None, true) => SynthConfig::KINDS.iter().map(|k| k.to_string()).collect(),
@@ -121,6 +143,35 @@ pub fn run(args: SynthArgs) -> anyhow::Result<i32> {
     Ok(0)
 }
 
+/// `rotrack synth OUT --from SEQ --roll SPEC`: the rolled copy of a sequence or a dataset.
+fn run_roll(args: &SynthArgs, src: &Path, spec: RollSpec) -> anyhow::Result<i32> {
+    let job = RollJob {
+        spec,
+        start_deg: args.roll_start.unwrap_or(0.0),
+        format: match args.format.as_deref() {
+            Some("png") => FrameFormat::Png,
+            _ => FrameFormat::Jpg,
+        },
+        jpeg_quality: 90,
+        frames: args.frames,
+    };
+    anyhow::ensure!(
+        job.start_deg.is_finite(),
+        "--roll-start {} is not finite",
+        job.start_deg
+    );
+    let out = &args.out_dir;
+    let what = format!("rolling {} into {}", src.display(), out.display());
+    if args.dataset {
+        let names = roll_dataset(src, out, &job).context(what)?;
+        eprintln!("wrote {} ({} sequences)", out.display(), names.len());
+    } else {
+        let n = roll_sequence(src, out, &job).context(what)?;
+        eprintln!("wrote {} ({n} frames)", out.display());
+    }
+    Ok(0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -138,6 +189,9 @@ mod tests {
             noise: None,
             blur: None,
             dataset: false,
+            from: None,
+            roll: None,
+            roll_start: None,
         }
     }
 

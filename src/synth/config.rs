@@ -36,9 +36,38 @@ pub struct Occlusion {
     pub offset_y: f64,
 }
 
+/// Shape of the periodic path along each axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PathShape {
+    /// `sin(2πt/p + φ)`: smooth, slowing down at the turns.
+    #[default]
+    Sine,
+    /// The triangle wave with the same peaks and zeros: constant speed, sharp turns.
+    Triangle,
+}
+
+/// A look-alike of the target (same texture and size at scale 1) moving on a straight line,
+/// drawn below the target. Not in the ground truth.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Distractor {
+    /// First frame (0-based) in which it is drawn, and the frame after the last (`start..end`).
+    pub start: usize,
+    pub end: usize,
+    /// Its centre at frame `start`, relative to the frame centre, pixels.
+    pub offset_x: f64,
+    pub offset_y: f64,
+    /// Its velocity, pixels per frame.
+    pub velocity_x: f64,
+    pub velocity_y: f64,
+    /// Its fixed angle, degrees (positive: +x towards +y).
+    pub angle_deg: f64,
+}
+
 /// Everything that defines a synthetic sequence. Frame `t` (0-based) has the target at
 /// `centre(t) = (W/2 + ax·sin(2πt/px) + vx·t, H/2 + ay·sin(2πt/py + φ) + vy·t)` (pixel-index
-/// coordinates), angle `initial_angle_deg + rotation_deg_per_frame·t` and scale
+/// coordinates; `sin` becomes a triangle wave with [`PathShape::Triangle`], and a seeded jitter of
+/// up to `jitter_px` per axis is added to every frame), angle `initial_angle_deg + rotation_deg_per_frame·t` and scale
 /// `1 + scale_amplitude·sin(2πt/scale_period)`. A period that is not finite and positive means no
 /// oscillation on that axis.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -65,6 +94,10 @@ pub struct SynthConfig {
     /// Linear drift added to the path, pixels per frame.
     pub velocity_x: f64,
     pub velocity_y: f64,
+    /// Shape of the periodic path (default: sine).
+    pub path_shape: PathShape,
+    /// Seeded per-frame offset of the centre, uniform in `±jitter_px` per axis (0: none).
+    pub jitter_px: f64,
     /// Target angle at frame 0 and its change per frame, degrees (positive: +x towards +y).
     pub initial_angle_deg: f64,
     pub rotation_deg_per_frame: f64,
@@ -74,6 +107,8 @@ pub struct SynthConfig {
     pub scale_period: f64,
     /// Optional occluder crossing the target.
     pub occlusion: Option<Occlusion>,
+    /// Look-alikes of the target drawn below it (default: none).
+    pub distractors: Vec<Distractor>,
     /// Gaussian blur of the whole frame, sigma in pixels (0: none).
     pub blur_sigma: f64,
     /// Additive Gaussian noise, sigma in grey levels (0: none).
@@ -109,11 +144,14 @@ impl Default for SynthConfig {
             phase_y: 0.0,
             velocity_x: 0.0,
             velocity_y: 0.0,
+            path_shape: PathShape::Sine,
+            jitter_px: 0.0,
             initial_angle_deg: 0.0,
             rotation_deg_per_frame: 0.0,
             scale_amplitude: 0.0,
             scale_period: 120.0,
             occlusion: None,
+            distractors: Vec::new(),
             blur_sigma: 0.0,
             noise_sigma: 2.0,
             grey: false,
@@ -203,11 +241,112 @@ impl SynthConfig {
         }
     }
 
-    /// Names accepted by [`SynthConfig::by_name`].
-    pub const KINDS: &'static [&'static str] =
-        &["rotating", "scaling", "translating", "occluded", "combined"];
+    /// A 20×16 target on a 640×360, 10 fps frame, zigzagging at about 19 px/frame (triangle-wave
+    /// path, sharp turns) with up to ±3 px of seeded jitter per axis and 0.3°/frame rotation, 150
+    /// frames: drone footage of a small, fast object.
+    pub fn small_fast() -> Self {
+        Self {
+            name: "small-fast".into(),
+            width: 640,
+            height: 360,
+            frames: 150,
+            target_w: 20.0,
+            target_h: 16.0,
+            amplitude_x: 250.0,
+            amplitude_y: 130.0,
+            period_x: 64.0,
+            period_y: 52.0,
+            path_shape: PathShape::Triangle,
+            jitter_px: 3.0,
+            rotation_deg_per_frame: 0.3,
+            fps: 10,
+            ..Self::default()
+        }
+    }
 
-    /// The named constructor (`rotating`, `scaling`, `translating`, `occluded`, `combined`).
+    /// A slow target crossed by two copies of itself (same texture and size, drawn below it): one
+    /// from the left in frames 10..115 at the target's height, one from the top in frames
+    /// 60..150 turned by 20°; 150 frames.
+    pub fn distractors() -> Self {
+        Self {
+            name: "distractors".into(),
+            frames: 150,
+            amplitude_x: 30.0,
+            amplitude_y: 20.0,
+            period_x: 150.0,
+            period_y: 150.0,
+            distractors: vec![
+                Distractor {
+                    start: 10,
+                    end: 115,
+                    offset_x: -220.0,
+                    offset_y: 8.0,
+                    velocity_x: 4.0,
+                    velocity_y: 0.0,
+                    angle_deg: 0.0,
+                },
+                Distractor {
+                    start: 60,
+                    end: 150,
+                    offset_x: -30.0,
+                    offset_y: -190.0,
+                    velocity_x: 0.0,
+                    velocity_y: 3.5,
+                    angle_deg: 20.0,
+                },
+            ],
+            ..Self::default()
+        }
+    }
+
+    /// A 48×32 target swinging 240 px to the right of the centre on a 320-px-wide frame: fully
+    /// outside (ground truth not annotated) in frames 34..=86, back in view for the rest of the
+    /// 140 frames.
+    pub fn out_of_view() -> Self {
+        Self {
+            name: "out-of-view".into(),
+            frames: 140,
+            target_w: 48.0,
+            target_h: 32.0,
+            amplitude_x: 240.0,
+            amplitude_y: 30.0,
+            period_x: 240.0,
+            period_y: 100.0,
+            ..Self::default()
+        }
+    }
+
+    /// Translation with an occluder 160×80 (wider and taller than the target) crossing it in
+    /// frames 40..110: the target is fully hidden for about 28 frames in the middle; 150 frames.
+    pub fn full_occlusion() -> Self {
+        Self {
+            name: "full-occlusion".into(),
+            frames: 150,
+            occlusion: Some(Occlusion {
+                start: 40,
+                end: 110,
+                width: 160.0,
+                height: 80.0,
+                offset_y: 0.0,
+            }),
+            ..Self::default()
+        }
+    }
+
+    /// Names accepted by [`SynthConfig::by_name`].
+    pub const KINDS: &'static [&'static str] = &[
+        "rotating",
+        "scaling",
+        "translating",
+        "occluded",
+        "combined",
+        "small-fast",
+        "distractors",
+        "out-of-view",
+        "full-occlusion",
+    ];
+
+    /// The named constructor of each of [`SynthConfig::KINDS`].
     pub fn by_name(kind: &str) -> Option<Self> {
         match kind {
             "rotating" => Some(Self::rotating()),
@@ -215,11 +354,16 @@ impl SynthConfig {
             "translating" => Some(Self::translating()),
             "occluded" => Some(Self::occluded()),
             "combined" => Some(Self::combined()),
+            "small-fast" => Some(Self::small_fast()),
+            "distractors" => Some(Self::distractors()),
+            "out-of-view" => Some(Self::out_of_view()),
+            "full-occlusion" => Some(Self::full_occlusion()),
             _ => None,
         }
     }
 
-    /// Changes the frame size and scales every spatial setting (target, path, occluder) by
+    /// Changes the frame size and scales every spatial setting (target, path, jitter, occluder,
+    /// distractors) by
     /// `min(width/self.width, height/self.height)`.
     pub fn resized(mut self, width: usize, height: usize) -> Self {
         let f = (width as f64 / self.width.max(1) as f64)
@@ -232,15 +376,23 @@ impl SynthConfig {
         self.amplitude_y *= f;
         self.velocity_x *= f;
         self.velocity_y *= f;
+        self.jitter_px *= f;
         if let Some(o) = self.occlusion.as_mut() {
             o.width *= f;
             o.height *= f;
             o.offset_y *= f;
         }
+        for d in &mut self.distractors {
+            d.offset_x *= f;
+            d.offset_y *= f;
+            d.velocity_x *= f;
+            d.velocity_y *= f;
+        }
         self
     }
 
-    /// Changes the number of frames and stretches every period (and the occlusion range) with it,
+    /// Changes the number of frames and stretches every period (and the occlusion and distractor
+    /// ranges) with it,
     /// so the sequence shows the same motion, only slower or faster.
     pub fn stretched(mut self, frames: usize) -> Self {
         let f = frames as f64 / self.frames.max(1) as f64;
@@ -254,6 +406,12 @@ impl SynthConfig {
         if let Some(o) = self.occlusion.as_mut() {
             o.start = (o.start as f64 * f).round() as usize;
             o.end = (o.end as f64 * f).round() as usize;
+        }
+        for d in &mut self.distractors {
+            d.start = (d.start as f64 * f).round() as usize;
+            d.end = (d.end as f64 * f).round() as usize;
+            d.velocity_x /= f.max(1e-9);
+            d.velocity_y /= f.max(1e-9);
         }
         self
     }
@@ -296,6 +454,24 @@ impl SynthConfig {
                 "scale_amplitude",
                 format!("{} is outside -0.95..0.95", self.scale_amplitude),
             );
+        }
+        if !(self.jitter_px.is_finite() && (0.0..=MAX_SIDE as f64).contains(&self.jitter_px)) {
+            return bad(
+                "jitter_px",
+                format!("{} is outside 0..={MAX_SIDE}", self.jitter_px),
+            );
+        }
+        for d in &self.distractors {
+            let fields = [
+                d.offset_x,
+                d.offset_y,
+                d.velocity_x,
+                d.velocity_y,
+                d.angle_deg,
+            ];
+            if d.end < d.start || !fields.iter().all(|v| v.is_finite()) {
+                return bad("distractors", format!("{d:?} is invalid"));
+            }
         }
         if !(self.blur_sigma.is_finite() && (0.0..=20.0).contains(&self.blur_sigma)) {
             return bad(
@@ -359,6 +535,15 @@ impl SynthConfig {
         c.initial_angle_deg = fin(c.initial_angle_deg);
         c.rotation_deg_per_frame = fin(c.rotation_deg_per_frame);
         c.scale_amplitude = fin(c.scale_amplitude).clamp(-0.94, 0.94);
+        c.jitter_px = fin(c.jitter_px).clamp(0.0, MAX_SIDE as f64);
+        for d in &mut c.distractors {
+            d.end = d.end.max(d.start);
+            d.offset_x = fin(d.offset_x);
+            d.offset_y = fin(d.offset_y);
+            d.velocity_x = fin(d.velocity_x);
+            d.velocity_y = fin(d.velocity_y);
+            d.angle_deg = fin(d.angle_deg);
+        }
         c.blur_sigma = fin(c.blur_sigma).clamp(0.0, 20.0);
         c.noise_sigma = fin(c.noise_sigma).clamp(0.0, 255.0);
         c.supersample = c.supersample.clamp(1, 8);

@@ -1,6 +1,8 @@
-//! What frame `t` of a [`SynthSequence`] shows: its exact ground truth, the occluder and the
-//! rendered pixels (target composited over the background, then blur and noise).
+//! What frame `t` of a [`SynthSequence`] shows: its exact ground truth (none while the target is
+//! outside the frame), the occluder, the distractors and the rendered pixels (distractors, target
+//! and occluder composited over the background in that order, then blur and noise).
 
+use super::config::PathShape;
 use super::pixels::{bilinear3, gaussian_blur, overlap, pixel_range};
 use super::rng::SplitMix64;
 use super::{SynthConfig, SynthSequence, TEXELS_PER_PIXEL};
@@ -34,18 +36,55 @@ impl SynthSequence {
         1.0 + self.cfg.scale_amplitude * osc(t as f64, self.cfg.scale_period, 0.0)
     }
 
-    /// Exact ground truth of frame `t` (any `t`: the motion continues past `len()`).
+    /// Exact ground truth of frame `t` (any `t`: the motion continues past `len()`), also where
+    /// the target is outside the frame.
     pub fn truth(&self, t: usize) -> RotatedRect {
         let c = &self.cfg;
         let tf = t as f64;
-        let cx =
-            c.width as f64 / 2.0 + c.amplitude_x * osc(tf, c.period_x, 0.0) + c.velocity_x * tf;
-        let cy = c.height as f64 / 2.0
-            + c.amplitude_y * osc(tf, c.period_y, c.phase_y)
-            + c.velocity_y * tf;
+        let path = |period: f64, phase: f64| match c.path_shape {
+            PathShape::Sine => osc(tf, period, phase),
+            PathShape::Triangle => triangle(tf, period, phase),
+        };
+        let mut cx =
+            c.width as f64 / 2.0 + c.amplitude_x * path(c.period_x, 0.0) + c.velocity_x * tf;
+        let mut cy =
+            c.height as f64 / 2.0 + c.amplitude_y * path(c.period_y, c.phase_y) + c.velocity_y * tf;
+        if c.jitter_px > 0.0 {
+            let mut rng = SplitMix64::new(c.seed).fork(JITTER_STREAM + t as u64);
+            cx += rng.range(-c.jitter_px, c.jitter_px);
+            cy += rng.range(-c.jitter_px, c.jitter_px);
+        }
         let angle = (c.initial_angle_deg + c.rotation_deg_per_frame * tf).to_radians();
         let s = self.scale(t);
         RotatedRect::new(cx, cy, c.target_w * s, c.target_h * s, angle)
+    }
+
+    /// The annotation of frame `t`: [`SynthSequence::truth`], or `None` when the target's
+    /// continuous extent lies entirely outside the frame.
+    pub fn annotation(&self, t: usize) -> Option<RotatedRect> {
+        let r = self.truth(t);
+        let (w, h) = (self.cfg.width as f64, self.cfg.height as f64);
+        meets_box(&r, (-0.5, -0.5, w - 0.5, h - 0.5)).then_some(r)
+    }
+
+    /// The distractors drawn in frame `t`, as rects of the target's size at scale 1.
+    pub fn distractor_rects(&self, t: usize) -> Vec<RotatedRect> {
+        let c = &self.cfg;
+        let (tf, mid) = (t as f64, (c.width as f64 / 2.0, c.height as f64 / 2.0));
+        c.distractors
+            .iter()
+            .filter(|d| (d.start..d.end).contains(&t))
+            .map(|d| {
+                let dt = tf - d.start as f64;
+                RotatedRect::new(
+                    mid.0 + d.offset_x + d.velocity_x * dt,
+                    mid.1 + d.offset_y + d.velocity_y * dt,
+                    c.target_w,
+                    c.target_h,
+                    d.angle_deg.to_radians(),
+                )
+            })
+            .collect()
     }
 
     /// Colour of the target texture at target-local coordinates `(u, v)` in target pixels at scale
@@ -110,7 +149,10 @@ impl SynthSequence {
         let cfg = &self.cfg;
         let (w, h) = (cfg.width, cfg.height);
         let mut img = self.background.clone();
-        self.draw_target(&mut img, t);
+        for d in self.distractor_rects(t) {
+            self.draw_copy(&mut img, &d, 1.0);
+        }
+        self.draw_copy(&mut img, &self.truth(t), self.scale(t));
         if let Some(rect) = self.occluder_rect(t) {
             self.draw_occluder(&mut img, rect);
         }
@@ -143,11 +185,10 @@ impl SynthSequence {
         out
     }
 
-    /// Composites the target of frame `t` over `img` with `supersample²` samples per pixel.
-    fn draw_target(&self, img: &mut Planar, t: usize) {
+    /// Composites the target texture at scale `s` over `img` where `r` (centre and angle) says,
+    /// with `supersample²` samples per pixel: the target itself or a distractor.
+    fn draw_copy(&self, img: &mut Planar, r: &RotatedRect, s: f64) {
         let cfg = &self.cfg;
-        let r = self.truth(t);
-        let s = self.scale(t);
         let (sn, cs) = r.angle.sin_cos();
         let (hw, hh) = (cfg.target_w / 2.0, cfg.target_h / 2.0);
         // Bounding box of the continuous target extent.
@@ -227,6 +268,36 @@ impl SynthSequence {
             }
         }
     }
+}
+
+/// Stream of the per-frame jitter (`+ t`); far from the textures' (1..=3) and the noise's.
+const JITTER_STREAM: u64 = 1 << 40;
+
+/// True when the continuous extent of `r` (`w × h` around its centre) overlaps the box
+/// `(x0, y0, x1, y1)`: no separating axis among the box's and the rect's.
+fn meets_box(r: &RotatedRect, (x0, y0, x1, y1): (f64, f64, f64, f64)) -> bool {
+    let (s, c) = r.angle.sin_cos();
+    let (hw, hh) = (r.w / 2.0, r.h / 2.0);
+    let ex = c.abs() * hw + s.abs() * hh;
+    let ey = s.abs() * hw + c.abs() * hh;
+    if r.cx + ex < x0 || r.cx - ex > x1 || r.cy + ey < y0 || r.cy - ey > y1 {
+        return false;
+    }
+    let corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)];
+    [((c, s), hw), ((-s, c), hh)]
+        .iter()
+        .all(|&((ax, ay), half)| {
+            let proj = corners.map(|(x, y)| (x - r.cx) * ax + (y - r.cy) * ay);
+            let lo = proj.iter().copied().fold(f64::MAX, f64::min);
+            let hi = proj.iter().copied().fold(f64::MIN, f64::max);
+            hi >= -half && lo <= half
+        })
+}
+
+/// The triangle wave with the peaks and zeros of `sin(2πt/period + phase)`, or 0 when the period
+/// is not finite and positive.
+fn triangle(t: f64, period: f64, phase: f64) -> f64 {
+    osc(t, period, phase).asin() * 2.0 / PI
 }
 
 /// `sin(2πt/period + phase)`, or 0 when the period is not finite and positive.

@@ -10,16 +10,23 @@
 //! configuration and `i`, so a 10 000-frame sequence costs no more to create than a 10-frame one.
 //!
 //! `config` holds the settings and the named kinds, `frames` the ground truth and the
-//! rendering, `vot` the files; `textures`, `pixels` and `rng` are what they draw with.
+//! rendering, `vot` the files; `textures`, `pixels` and `rng` are what they draw with. `roll` and
+//! `rolled` turn a real sequence instead: camera roll of its frames and ground truth.
 
 mod config;
 mod frames;
 mod pixels;
 mod rng;
+pub mod roll;
+mod rolled;
 mod textures;
 mod vot;
 
-pub use config::{FrameFormat, MAX_SIDE, Occlusion, SynthConfig, SynthError};
+pub use config::{
+    Distractor, FrameFormat, MAX_SIDE, Occlusion, PathShape, SynthConfig, SynthError,
+};
+pub use rolled::{RollError, RollJob, roll_dataset, roll_sequence};
+pub use vot::NO_REGION;
 
 use crate::imaging::Planar;
 use rng::SplitMix64;

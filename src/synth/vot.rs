@@ -1,13 +1,20 @@
 //! Writing a [`SynthSequence`] to disk in VOT layout: encoded frames, ground truth, the
-//! `sequence` file and the occlusion tags.
+//! `sequence` file and the occlusion tags; the frame encoder and line formats the roll shares.
 
 use super::{FrameFormat, SynthSequence};
+use crate::geometry::Point;
+use crate::imaging::Planar;
 use std::io::Write;
 use std::path::Path;
 
+/// The ground-truth line of a frame without annotation (the target is not in view), as the
+/// shared datasets write it; [`crate::eval::region::parse_line`] reads it as "not annotated".
+pub const NO_REGION: &str = "nan,nan,nan,nan";
+
 impl SynthSequence {
     /// Writes the sequence in VOT layout into `dir` (created if missing):
-    /// `color/00000001.<ext>` …, `groundtruth.txt` (one `x1,y1,…,x4,y4` polygon per frame, `%.4f`),
+    /// `color/00000001.<ext>` …, `groundtruth.txt` (one `x1,y1,…,x4,y4` polygon per frame, `%.4f`,
+    /// or [`NO_REGION`] where the target is entirely outside the frame),
     /// `sequence` (channels, fps, format, name, width, height, length) and, with an occluder,
     /// `occlusion.tag` (`1` on frames where more than 10 % of the target is hidden, else `0`).
     pub fn write_vot(&self, dir: &Path) -> std::io::Result<()> {
@@ -15,18 +22,21 @@ impl SynthSequence {
         let ext = self.cfg.format.extension();
         let colour = dir.join("color");
         std::fs::create_dir_all(&colour)?;
-        (0..self.len())
-            .into_par_iter()
-            .try_for_each(|t| self.write_frame(&colour.join(format!("{:08}.{ext}", t + 1)), t))?;
+        (0..self.len()).into_par_iter().try_for_each(|t| {
+            let path = colour.join(format!("{:08}.{ext}", t + 1));
+            encode_frame(
+                &path,
+                &self.frame(t),
+                self.cfg.format,
+                self.cfg.jpeg_quality,
+            )
+        })?;
         let mut gt = String::with_capacity(self.len() * 80);
         for t in 0..self.len() {
-            let line: Vec<String> = self
-                .truth(t)
-                .corners()
-                .iter()
-                .flat_map(|p| [format!("{:.4}", p.x), format!("{:.4}", p.y)])
-                .collect();
-            gt.push_str(&line.join(","));
+            match self.annotation(t) {
+                Some(r) => gt.push_str(&polygon_line(&r.corners(), 4)),
+                None => gt.push_str(NO_REGION),
+            }
             gt.push('\n');
         }
         std::fs::write(dir.join("groundtruth.txt"), gt)?;
@@ -53,35 +63,48 @@ impl SynthSequence {
         }
         Ok(())
     }
+}
 
-    /// Encodes frame `t` to `path` in the configured format.
-    fn write_frame(&self, path: &Path, t: usize) -> std::io::Result<()> {
-        use image::ImageEncoder;
-        let f = self.frame(t);
-        let (ch, h, w) = f.dim();
-        let mut buf = vec![0u8; ch * h * w];
-        for i in 0..h {
-            for j in 0..w {
-                for k in 0..ch {
-                    buf[(i * w + j) * ch + k] = f[[k, i, j]] as u8;
-                }
+/// `x1,y1,x2,y2,…` with `decimals` digits after the point.
+pub(super) fn polygon_line(points: &[Point], decimals: usize) -> String {
+    let fields: Vec<String> = points
+        .iter()
+        .flat_map(|p| [format!("{:.decimals$}", p.x), format!("{:.decimals$}", p.y)])
+        .collect();
+    fields.join(",")
+}
+
+/// Encodes a frame (`(1 or 3, H, W)`, integer values in `0..=255`) to `path` as `format`.
+pub(super) fn encode_frame(
+    path: &Path,
+    f: &Planar,
+    format: FrameFormat,
+    jpeg_quality: u8,
+) -> std::io::Result<()> {
+    use image::ImageEncoder;
+    let (ch, h, w) = f.dim();
+    let mut buf = vec![0u8; ch * h * w];
+    for i in 0..h {
+        for j in 0..w {
+            for k in 0..ch {
+                buf[(i * w + j) * ch + k] = f[[k, i, j]] as u8;
             }
         }
-        let colour = if ch == 1 {
-            image::ExtendedColorType::L8
-        } else {
-            image::ExtendedColorType::Rgb8
-        };
-        let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
-        let res = match self.cfg.format {
-            FrameFormat::Jpg => {
-                image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, self.cfg.jpeg_quality)
-                    .write_image(&buf, w as u32, h as u32, colour)
-            }
-            FrameFormat::Png => image::codecs::png::PngEncoder::new(&mut out)
-                .write_image(&buf, w as u32, h as u32, colour),
-        };
-        res.map_err(std::io::Error::other)?;
-        out.flush()
     }
+    let colour = if ch == 1 {
+        image::ExtendedColorType::L8
+    } else {
+        image::ExtendedColorType::Rgb8
+    };
+    let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let res = match format {
+        FrameFormat::Jpg => {
+            image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, jpeg_quality)
+                .write_image(&buf, w as u32, h as u32, colour)
+        }
+        FrameFormat::Png => image::codecs::png::PngEncoder::new(&mut out)
+            .write_image(&buf, w as u32, h as u32, colour),
+    };
+    res.map_err(std::io::Error::other)?;
+    out.flush()
 }
