@@ -106,13 +106,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<i32> {
         &ExperimentConfig::new(Mode::Ope),
         &mut |_| {},
     )?;
-    let results_dir = args.out.join("results");
-    let info = RunInfo {
-        mode: Mode::Ope,
-        preset: args.preset.clone(),
-        params: serde_json::to_value(&p)?,
-    };
-    results::write(&results_dir, &seq.name, &traj, &info)?;
+    let results_dir = write_results(&args, &p, &seq.name, &traj)?;
 
     let score = OnePass::aggregate([&metrics::one_pass_frames(
         &traj.regions,
@@ -299,6 +293,23 @@ fn draw(
     Ok(())
 }
 
+/// Writes the one-pass results of `seq_name` under `<out>/results` and returns that folder.
+fn write_results(
+    args: &DemoArgs,
+    p: &tracking::Params,
+    seq_name: &str,
+    traj: &Trajectory,
+) -> anyhow::Result<PathBuf> {
+    let results_dir = args.out.join("results");
+    let info = RunInfo {
+        mode: Mode::Ope,
+        preset: args.preset.clone(),
+        params: serde_json::to_value(p)?,
+    };
+    results::write(&results_dir, seq_name, traj, &info)?;
+    Ok(results_dir)
+}
+
 fn picture_path(out: &Path, kind: Picture) -> PathBuf {
     out.join(match kind {
         Picture::Gif => "demo.gif",
@@ -319,13 +330,7 @@ fn run_video(args: &DemoArgs, p: &tracking::Params, path: &Path) -> anyhow::Resu
         &ExperimentConfig::new(Mode::Ope),
         &mut |_| {},
     )?;
-    let results_dir = args.out.join("results");
-    let info = RunInfo {
-        mode: Mode::Ope,
-        preset: args.preset.clone(),
-        params: serde_json::to_value(p)?,
-    };
-    results::write(&results_dir, &run.seq.name, &run.traj, &info)?;
+    let results_dir = write_results(args, p, &run.seq.name, &run.traj)?;
     let picture = picture_path(&args.out, args.picture);
     let mut reader = VideoReader::open(path)?;
     let (w, h) = (run.info.width, run.info.height);

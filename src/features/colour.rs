@@ -8,6 +8,7 @@
 
 use super::FeatureExtractor;
 use ndarray::{Array3, ArrayView3};
+use std::marker::PhantomData;
 use std::sync::LazyLock;
 
 /// The mean of each channel over `cell × cell` blocks, with its scratch row (reused).
@@ -56,34 +57,93 @@ impl CellMeans {
     }
 }
 
-/// One grey channel at cell resolution: `mean(gray)/255 − 0.5`.
-#[derive(Debug, Clone)]
-pub struct Grey {
-    cell: usize,
-    means: CellMeans,
+/// A colour space computed from cell means: how many channels it has and how to convert.
+pub trait CellSpace: std::fmt::Debug + Clone + Send + Sync + 'static {
+    /// Channels per cell.
+    const CHANNELS: usize;
+    /// Writes the channels (channel-major, `out.len() / CHANNELS` cells) from the cell means `m`
+    /// of a `ch`-channel patch.
+    fn from_means(m: &[f32], ch: usize, out: &mut [f32]);
 }
 
-impl Grey {
-    /// Grey channel over `cell × cell` cells (a cell of 0 is treated as 1).
+/// The grey space: `mean(gray)/255 − 0.5`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GreySpace;
+
+impl CellSpace for GreySpace {
+    const CHANNELS: usize = 1;
+    fn from_means(m: &[f32], ch: usize, out: &mut [f32]) {
+        grey_from_means(m, ch, out);
+    }
+}
+
+/// The CIE Lab space: `L/100 − 0.5`, `a/200`, `b/200`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LabSpace;
+
+impl CellSpace for LabSpace {
+    const CHANNELS: usize = 3;
+    fn from_means(m: &[f32], ch: usize, out: &mut [f32]) {
+        lab_from_means(m, ch, out);
+    }
+}
+
+/// The channels of colour space `S` at cell resolution.
+#[derive(Debug, Clone)]
+pub struct CellChannels<S> {
+    cell: usize,
+    means: CellMeans,
+    space: PhantomData<S>,
+}
+
+/// One grey channel at cell resolution: `mean(gray)/255 − 0.5`.
+pub type Grey = CellChannels<GreySpace>;
+
+/// Three CIE Lab channels at cell resolution: `L/100 − 0.5`, `a/200`, `b/200`.
+pub type Lab = CellChannels<LabSpace>;
+
+impl<S: CellSpace> CellChannels<S> {
+    /// Channels over `cell × cell` cells (a cell of 0 is treated as 1).
     pub fn new(cell: usize) -> Self {
         Self {
             cell: cell.max(1),
             means: CellMeans::default(),
+            space: PhantomData,
         }
     }
 
-    /// Writes `ncy × ncx` values into `out` (length must match; otherwise `out` is zeroed).
+    /// Writes `CHANNELS × ncy × ncx` channel-major values into `out` (length must match;
+    /// otherwise `out` is zeroed).
     pub(crate) fn extract_slice(&mut self, patch: ArrayView3<f32>, out: &mut [f32]) {
         let (ch, h, w) = patch.dim();
         let n = (h / self.cell) * (w / self.cell);
         out.fill(0.0);
-        if ch == 0 || n == 0 || out.len() != n {
+        if ch == 0 || n == 0 || out.len() != S::CHANNELS * n {
             return;
         }
         let patch = patch.as_standard_layout();
         let Some(src) = patch.as_slice() else { return };
         let means = self.means.compute(src, ch, h, w, self.cell);
-        grey_from_means(means, ch, out);
+        S::from_means(means, ch, out);
+    }
+}
+
+impl<S: CellSpace> FeatureExtractor for CellChannels<S> {
+    fn channels(&self) -> usize {
+        S::CHANNELS
+    }
+
+    fn cell_size(&self) -> usize {
+        self.cell
+    }
+
+    /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated.
+    fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>) {
+        let (_, h, w) = patch.dim();
+        super::ensure_shape(out, (S::CHANNELS, h / self.cell, w / self.cell));
+        if let Some(o) = out.as_slice_mut() {
+            self.extract_slice(patch, o);
+        }
     }
 }
 
@@ -98,59 +158,6 @@ pub(crate) fn grey_from_means(m: &[f32], ch: usize, out: &mut [f32]) {
         for (o, v) in out.iter_mut().zip(m) {
             *o = v / 255.0 - 0.5;
         }
-    }
-}
-
-impl FeatureExtractor for Grey {
-    fn channels(&self) -> usize {
-        1
-    }
-
-    fn cell_size(&self) -> usize {
-        self.cell
-    }
-
-    /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated.
-    fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>) {
-        super::ensure_shape(
-            out,
-            (1, patch.dim().1 / self.cell, patch.dim().2 / self.cell),
-        );
-        if let Some(o) = out.as_slice_mut() {
-            self.extract_slice(patch, o);
-        }
-    }
-}
-
-/// Three CIE Lab channels at cell resolution: `L/100 − 0.5`, `a/200`, `b/200`.
-#[derive(Debug, Clone)]
-pub struct Lab {
-    cell: usize,
-    means: CellMeans,
-}
-
-impl Lab {
-    /// Lab channels over `cell × cell` cells (a cell of 0 is treated as 1).
-    pub fn new(cell: usize) -> Self {
-        Self {
-            cell: cell.max(1),
-            means: CellMeans::default(),
-        }
-    }
-
-    /// Writes `3 × ncy × ncx` channel-major values into `out` (length must match; otherwise
-    /// `out` is zeroed).
-    pub(crate) fn extract_slice(&mut self, patch: ArrayView3<f32>, out: &mut [f32]) {
-        let (ch, h, w) = patch.dim();
-        let n = (h / self.cell) * (w / self.cell);
-        out.fill(0.0);
-        if ch == 0 || n == 0 || out.len() != 3 * n {
-            return;
-        }
-        let patch = patch.as_standard_layout();
-        let Some(src) = patch.as_slice() else { return };
-        let means = self.means.compute(src, ch, h, w, self.cell);
-        lab_from_means(means, ch, out);
     }
 }
 
@@ -173,27 +180,6 @@ pub(crate) fn lab_from_means(m: &[f32], ch: usize, out: &mut [f32]) {
     for ((l, a), b) in l.iter_mut().zip(a.iter_mut()).zip(b.iter_mut()) {
         let [ls, as_, bs] = lab_of_curves([*l, *a, *b]);
         (*l, *a, *b) = (ls / 100.0 - 0.5, as_ / 200.0, bs / 200.0);
-    }
-}
-
-impl FeatureExtractor for Lab {
-    fn channels(&self) -> usize {
-        3
-    }
-
-    fn cell_size(&self) -> usize {
-        self.cell
-    }
-
-    /// See [`FeatureExtractor::extract`]; an `out` of the wrong shape is reallocated.
-    fn extract(&mut self, patch: ArrayView3<f32>, out: &mut Array3<f32>) {
-        super::ensure_shape(
-            out,
-            (3, patch.dim().1 / self.cell, patch.dim().2 / self.cell),
-        );
-        if let Some(o) = out.as_slice_mut() {
-            self.extract_slice(patch, o);
-        }
     }
 }
 

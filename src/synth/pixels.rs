@@ -2,6 +2,7 @@
 //! texture sampling and a separable Gaussian blur.
 
 use crate::imaging::Planar;
+use ndarray::ArrayViewMut1;
 
 /// Length of the overlap of `[a0, a1]` and `[b0, b1]`, clamped to `[0, 1]`.
 pub(super) fn overlap(a0: f64, a1: f64, b0: f64, b1: f64) -> f64 {
@@ -54,34 +55,32 @@ pub(super) fn gaussian_blur(img: &mut Planar, sigma: f64) {
         .collect();
     let sum: f32 = kernel.iter().sum();
     let kernel: Vec<f32> = kernel.iter().map(|k| k / sum).collect();
-    let (ch, h, w) = img.dim();
+    let (_, h, w) = img.dim();
     let mut line = vec![0f32; w.max(h)];
-    for k in 0..ch {
-        for i in 0..h {
-            for (j, l) in line.iter_mut().enumerate().take(w) {
-                let mut acc = 0.0;
-                for (t, kv) in kernel.iter().enumerate() {
-                    let jj = (j as isize + t as isize - r).clamp(0, w as isize - 1) as usize;
-                    acc += kv * img[[k, i, jj]];
-                }
-                *l = acc;
-            }
-            for j in 0..w {
-                img[[k, i, j]] = line[j];
-            }
+    for mut plane in img.outer_iter_mut() {
+        for row in plane.rows_mut() {
+            blur_lane(row, &kernel, &mut line);
         }
-        for j in 0..w {
-            for (i, l) in line.iter_mut().enumerate().take(h) {
-                let mut acc = 0.0;
-                for (t, kv) in kernel.iter().enumerate() {
-                    let ii = (i as isize + t as isize - r).clamp(0, h as isize - 1) as usize;
-                    acc += kv * img[[k, ii, j]];
-                }
-                *l = acc;
-            }
-            for i in 0..h {
-                img[[k, i, j]] = line[i];
-            }
+        for column in plane.columns_mut() {
+            blur_lane(column, &kernel, &mut line);
         }
+    }
+}
+
+/// Convolves one row or column with the odd-length `kernel` in place, replicating its ends
+/// (`scratch` holds the result until the lane is written back).
+fn blur_lane(mut lane: ArrayViewMut1<f32>, kernel: &[f32], scratch: &mut [f32]) {
+    let n = lane.len() as isize;
+    let r = (kernel.len() / 2) as isize;
+    for (j, l) in scratch.iter_mut().enumerate().take(lane.len()) {
+        let mut acc = 0.0;
+        for (t, kv) in kernel.iter().enumerate() {
+            let jj = (j as isize + t as isize - r).clamp(0, n - 1) as usize;
+            acc += kv * lane[jj];
+        }
+        *l = acc;
+    }
+    for (v, l) in lane.iter_mut().zip(scratch.iter()) {
+        *v = *l;
     }
 }

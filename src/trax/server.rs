@@ -326,7 +326,7 @@ where
     let mut writer = LineWriter::new(writer);
     if let Err(e) = writer.send(&config.hello()).await {
         return Report {
-            outcome: write_failed(e),
+            outcome: connection_failed("write to", e),
             prefetch: PrefetchStats::default(),
         };
     }
@@ -353,7 +353,7 @@ where
         let line = match line {
             Ok(Some(l)) => l,
             Ok(None) => break Outcome::Eof,
-            Err(TransportError::Io(e)) => break read_failed(e),
+            Err(TransportError::Io(e)) => break connection_failed("read from", e),
             Err(e) => break fail(&mut writer, input(e.to_string())).await,
         };
         let msg = match parse_line(&line) {
@@ -373,7 +373,7 @@ where
                 let mut gone = None;
                 for m in &msgs {
                     if let Err(e) = writer.send(m).await {
-                        gone = Some(write_failed(e));
+                        gone = Some(connection_failed("write to", e));
                         break;
                     }
                 }
@@ -411,26 +411,16 @@ fn client_gone(kind: std::io::ErrorKind) -> bool {
     )
 }
 
-fn write_failed(e: std::io::Error) -> Outcome {
+/// The outcome of a failed read or write (`action`: "read from" or "write to"): the client gone,
+/// or a connection failure.
+fn connection_failed(action: &str, e: std::io::Error) -> Outcome {
     if client_gone(e.kind()) {
         tracing::debug!("client gone: {e}");
         Outcome::ClientGone
     } else {
         Outcome::Failed {
             code: exit::CONNECTION,
-            reason: format!("cannot write to the client: {e}"),
-        }
-    }
-}
-
-fn read_failed(e: std::io::Error) -> Outcome {
-    if client_gone(e.kind()) {
-        tracing::debug!("client gone: {e}");
-        Outcome::ClientGone
-    } else {
-        Outcome::Failed {
-            code: exit::CONNECTION,
-            reason: format!("cannot read from the client: {e}"),
+            reason: format!("cannot {action} the client: {e}"),
         }
     }
 }
