@@ -123,10 +123,8 @@ struct Work {
     split: bool,
 }
 
-/// Multiply-adds from which a convolution is split over two threads (a split costs a few
-/// microseconds with a polling partner, [`crate::pool::with_partner`]). Harness, three sequences,
-/// three interleaved rounds on a 2-core Zen 4, `nano-dsr` FPS: 2^20 199 / 189 / 197, 2^18
-/// 227 / 219 / 238.
+/// Multiply-adds from which a convolution is split over two threads: smaller ones cost less than
+/// the few microseconds a split takes with a polling partner ([`crate::pool::with_partner`]).
 const SPLIT_MACS: usize = 1 << 18;
 
 impl State {
