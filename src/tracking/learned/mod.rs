@@ -152,7 +152,7 @@ impl ScalePlan {
 
 /// The bank angles the head runs on this frame.
 struct HeadPlan {
-    /// R may turn the target this frame (R on, target elongated enough).
+    /// R may turn the target (R on, the initial region elongated enough).
     turning: bool,
     /// Bank indices, nearest the current angle first in angle order.
     angle_idx: Vec<usize>,
@@ -163,7 +163,7 @@ struct HeadPlan {
 impl HeadPlan {
     fn new(p: &LearnedParams, t: &Target) -> Self {
         let r = &p.rotation;
-        let turning = r.common.enabled && t.w.max(t.h) >= r.min_elongation * t.w.min(t.h);
+        let turning = r.common.enabled && t.elongation >= r.min_elongation;
         // The nearest bank angles when the head ranks them, else the upright template alone.
         let n = if turning && r.scoring == AngleScoring::Head {
             r.common.per_frame
@@ -670,6 +670,7 @@ impl Tracker for NanoTracker {
             h: region.h,
             angle: region.angle,
             initial_angle: region.angle,
+            elongation: region.w.max(region.h) / region.w.min(region.h).max(f64::MIN_POSITIVE),
             angle_evidence: vec![0.0; bank.len()],
             bank,
             bank_angles,

@@ -92,9 +92,9 @@ pub struct LearnedRotationParams {
     /// [`AngleScoring::Features`]: `feature_margin` only holds back turns away from the initial
     /// angle; a turn back towards it needs no margin.
     pub free_return: bool,
-    /// R holds the angle (and runs no rotated template) while the target's longer side is less
-    /// than this many times its shorter one (1 = always turn): a near-square or round target's
-    /// angle is undefined.
+    /// R holds the angle (and runs no rotated template) when the initial region's longer side is
+    /// less than this many times its shorter one (1 = always turn): a near-square or round
+    /// target's angle is undefined.
     pub min_elongation: f64,
 }
 

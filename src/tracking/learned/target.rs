@@ -18,6 +18,9 @@ pub(super) struct Target {
     pub angle: f64,
     /// The angle at initialisation (radians).
     pub initial_angle: f64,
+    /// The initial region's longer side over its shorter one (the object's own elongation, which
+    /// the estimated box loses when the angle lags).
+    pub elongation: f64,
     /// Template features per bank angle (one entry without R).
     pub bank: Vec<Array3<f32>>,
     /// The upright template the head runs with: the bank's upright entry, or with
@@ -78,6 +81,7 @@ mod tests {
             w: 10.0,
             h: 10.0,
             angle: 0.0,
+            elongation: 1.0,
             initial_angle: 0.0,
             bank: vec![z0, rotated],
             bank_angles: vec![0.0, 10f64.to_radians()],
