@@ -13,7 +13,7 @@
 //!   and the D, S, R consistencies.
 //! - [`eval`]: datasets (VOT and OTB layouts), VOT-compatible overlap, experiments, metrics,
 //!   reports.
-//! - [`synth`]: deterministic synthetic sequences with exact ground truth.
+//! - [`synth`]: deterministic synthetic sequences with exact ground truth, and camera roll of real ones.
 //! - [`cli`]: the `rotrack` subcommands.
 
 pub mod backbone;
