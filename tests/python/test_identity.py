@@ -1,5 +1,7 @@
 """The Python module's tracks equal `rotrack track`'s result file on the same frames."""
+import os
 import subprocess
+from pathlib import Path
 
 import cv2
 import pytest
@@ -7,7 +9,8 @@ import pytest
 import rotrack
 from conftest import REPO, read_regions, synth_frames
 
-MODELS = REPO.parent / "shared" / "models"
+# The NanoTrack v2 folder: ROTRACK_MODELS as for the Rust tests, else the workplace's copy.
+MODELS = Path(os.environ.get("ROTRACK_MODELS") or REPO.parent / "shared" / "models" / "nanotrackv2")
 
 
 def result_line(est):
@@ -44,7 +47,7 @@ def test_tracks_equal_the_cli_results(rotrack_bin, synth_seq, tmp_path, preset):
 
 
 def test_learned_preset_equals_the_cli_results(rotrack_bin, synth_seq, tmp_path):
-    if not (MODELS / "nanotrackv2" / "nanotrack_backbone_sim.onnx").is_file():
+    if not (MODELS / "nanotrack_backbone_sim.onnx").is_file():
         pytest.skip(f"needs the NanoTrack v2 networks in {MODELS}")
     want = cli_lines(rotrack_bin, synth_seq, tmp_path, "nano-dsr", [f"{rotrack.MODEL_DIR_PARAM}={MODELS}"])
     assert python_lines(synth_seq, "nano-dsr", model_dir=MODELS) == want
