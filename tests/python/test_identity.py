@@ -9,8 +9,17 @@ import pytest
 import rotrack
 from conftest import REPO, read_regions, synth_frames
 
-# The NanoTrack v2 folder: ROTRACK_MODELS as for the Rust tests, else the workplace's copy.
-MODELS = Path(os.environ.get("ROTRACK_MODELS") or REPO.parent / "shared" / "models" / "nanotrackv2")
+def models_dir():
+    """The NanoTrack v2 folder: ROTRACK_MODELS (or its nanotrackv2/) as for .ci/run, else the
+    workplace's copy beside the repository."""
+    env = os.environ.get("ROTRACK_MODELS")
+    if not env:
+        return REPO.parent / "shared" / "models" / "nanotrackv2"
+    nested = Path(env) / "nanotrackv2"
+    return nested if nested.is_dir() else Path(env)
+
+
+MODELS = models_dir()
 
 
 def result_line(est):
