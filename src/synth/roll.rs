@@ -2,7 +2,7 @@
 //! frame, padded to its diagonal square, about its centre — pixels and ground-truth points alike.
 
 use crate::geometry::Point;
-use crate::imaging::Planar;
+use crate::imaging::{Planar, channel_mean};
 use crate::imaging::warp::{Border, Warp, sample_into};
 use std::f64::consts::PI;
 use std::fmt;
@@ -143,24 +143,12 @@ impl FrameTurn {
         sample_into(
             src.view(),
             &warp,
-            Border::Constant(mean_colour(src)),
+            Border::Constant(channel_mean(src.view())),
             &mut out,
         );
         out.mapv_inplace(|v| v.round().clamp(0.0, 255.0));
         out
     }
-}
-
-/// Mean of each of the first three channels (the rest repeat the last one).
-fn mean_colour(img: &Planar) -> [f32; 3] {
-    let ch = img.dim().0;
-    let mut out = [0f32; 3];
-    for (k, o) in out.iter_mut().enumerate() {
-        let plane = img.index_axis(ndarray::Axis(0), k.min(ch.saturating_sub(1)));
-        let n = plane.len().max(1) as f64;
-        *o = (plane.iter().map(|&v| v as f64).sum::<f64>() / n) as f32;
-    }
-    out
 }
 
 #[cfg(test)]

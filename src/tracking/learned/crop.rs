@@ -5,43 +5,6 @@ use super::params::ChannelOrder;
 use crate::imaging::warp::{self, Border, Warp};
 use ndarray::{Array3, ArrayView3};
 
-/// Per-channel mean of a frame (RGB order; a grey frame gives its mean three times).
-pub fn channel_mean(frame: ArrayView3<f32>) -> [f32; 3] {
-    let c = frame.dim().0;
-    let mut m = [0.0f32; 3];
-    if c == 0 {
-        return m;
-    }
-    let contiguous = frame.as_standard_layout();
-    let Some(pixels) = contiguous.as_slice() else {
-        return m;
-    };
-    let plane = pixels.len() / c;
-    for (k, v) in m.iter_mut().enumerate() {
-        let ch = &pixels[k.min(c - 1) * plane..][..plane];
-        *v = (sum(ch) / plane.max(1) as f64) as f32;
-    }
-    m
-}
-
-/// The sum of `x`: eight f32 lanes (so the loop vectorises) over blocks of 4096 values, each
-/// block's total added in f64. Exact for 8-bit pixel values (a lane adds at most 512 of them).
-fn sum(x: &[f32]) -> f64 {
-    x.chunks(4096)
-        .map(|block| {
-            let mut lanes = [0.0f32; 8];
-            let mut groups = block.chunks_exact(8);
-            for g in &mut groups {
-                for (l, v) in lanes.iter_mut().zip(g) {
-                    *l += v;
-                }
-            }
-            let tail: f64 = groups.remainder().iter().map(|&v| v as f64).sum();
-            lanes.iter().map(|&l| l as f64).sum::<f64>() + tail
-        })
-        .sum()
-}
-
 /// Where a square crop comes from: centre, side length in frame pixels, rotation (radians).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CropSpec {
@@ -238,11 +201,5 @@ mod tests {
             &mut b,
         );
         assert_eq!(a, b);
-    }
-
-    #[test]
-    fn mean_of_grey_frame_repeats() {
-        let frame = Array3::from_elem((1, 2, 2), 4.0f32);
-        assert_eq!(channel_mean(frame.view()), [4.0; 3]);
     }
 }

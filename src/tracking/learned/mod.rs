@@ -18,7 +18,7 @@ use std::time::Instant;
 
 use ndarray::{Array2, Array3, ArrayView2};
 
-pub use crop::{CropSpec, channel_mean, crop_into};
+pub use crop::{CropSpec, crop_into};
 pub use params::{AngleScoring, ChannelOrder, LearnedParams};
 pub use passes::StageTimes;
 
@@ -31,7 +31,7 @@ use crate::backbone::network::{
     CHANNELS, EXEMPLAR, HeadOutput, INSTANCE, Networks, SCORE_CELLS, TEMPLATE_CELLS,
 };
 use crate::geometry::{Point, RotatedRect, wrap_angle};
-use crate::imaging::Planar;
+use crate::imaging::{Planar, channel_mean};
 use crate::tracking::consistency::{
     AngleCandidates, Displacement, fuse_maps, gaussian_weights, nearest_angles, search_centre,
 };
