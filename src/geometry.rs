@@ -55,6 +55,33 @@ pub fn wrap_angle(a: f64) -> f64 {
     r
 }
 
+/// One pair of opposite sides of a quadrilateral: their mean length, and the sum of their two
+/// side vectors taken the same way round (the pair's mean direction, not normalised).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SidePair {
+    pub len: f64,
+    pub dx: f64,
+    pub dy: f64,
+}
+
+/// The two pairs of opposite sides of the quadrilateral `p0 p1 p2 p3` (corners in order):
+/// `p0→p1` with `p3→p2`, then `p1→p2` with `p0→p3`.
+pub fn side_pairs([p0, p1, p2, p3]: [Point; 4]) -> [SidePair; 2] {
+    let dist = |a: Point, b: Point| ((b.x - a.x).powi(2) + (b.y - a.y).powi(2)).sqrt();
+    [
+        SidePair {
+            len: (dist(p0, p1) + dist(p3, p2)) / 2.0,
+            dx: (p1.x - p0.x) + (p2.x - p3.x),
+            dy: (p1.y - p0.y) + (p2.y - p3.y),
+        },
+        SidePair {
+            len: (dist(p1, p2) + dist(p0, p3)) / 2.0,
+            dx: (p2.x - p1.x) + (p3.x - p0.x),
+            dy: (p2.y - p1.y) + (p3.y - p0.y),
+        },
+    ]
+}
+
 impl Rect {
     pub fn new(x: f64, y: f64, w: f64, h: f64) -> Self {
         Self { x, y, w, h }
@@ -111,21 +138,17 @@ impl RotatedRect {
                 y1 - y0 + 1.0,
             )));
         }
-        let dist = |a: Point, b: Point| ((b.x - a.x).powi(2) + (b.y - a.y).powi(2)).sqrt();
         let [p0, p1, p2, p3] = [points[0], points[1], points[2], points[3]];
-        let len_a = (dist(p0, p1) + dist(p3, p2)) / 2.0;
-        let len_b = (dist(p1, p2) + dist(p0, p3)) / 2.0;
+        let [a, b] = side_pairs([p0, p1, p2, p3]);
         // Direction of the "a" edges, averaged over both of them.
-        let ax = (p1.x - p0.x) + (p2.x - p3.x);
-        let ay = (p1.y - p0.y) + (p2.y - p3.y);
-        let angle = if ax == 0.0 && ay == 0.0 {
+        let angle = if a.dx == 0.0 && a.dy == 0.0 {
             0.0
         } else {
-            ay.atan2(ax)
+            a.dy.atan2(a.dx)
         };
         let cx = (p0.x + p1.x + p2.x + p3.x) / 4.0;
         let cy = (p0.y + p1.y + p2.y + p3.y) / 4.0;
-        Some(Self::new(cx, cy, len_a + 1.0, len_b + 1.0, angle))
+        Some(Self::new(cx, cy, a.len + 1.0, b.len + 1.0, angle))
     }
 
     /// Corners in order: (-,-), (+,-), (+,+), (-,+) in the rect's own axes.

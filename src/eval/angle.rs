@@ -2,7 +2,7 @@
 //! 180°) and how far a prediction's axes are from the ground truth's.
 
 use super::region::Region;
-use crate::geometry::Point;
+use crate::geometry::{Point, side_pairs};
 
 /// Ground truth counts in the angle error only when its long side is at least this many times its
 /// short side (the sides differ by 30 % or more).
@@ -33,33 +33,17 @@ fn direction_deg(x: f64, y: f64) -> f64 {
 /// other quadrilateral, the mean direction of its long-ish opposite sides. `None` when a
 /// coordinate is not finite or the long pair has no length or no direction (degenerate polygon).
 pub fn quad_axes(p: &[Point]) -> Option<Axes> {
-    let [p0, p1, p2, p3] = <[Point; 4]>::try_from(p).ok()?;
+    let corners = <[Point; 4]>::try_from(p).ok()?;
     if p.iter().any(|q| !q.x.is_finite() || !q.y.is_finite()) {
         return None;
     }
-    let len = |a: Point, b: Point| (b.x - a.x).hypot(b.y - a.y);
-    let a = (len(p0, p1) + len(p3, p2)) / 2.0;
-    let b = (len(p1, p2) + len(p0, p3)) / 2.0;
-    let (long, short, vx, vy) = if a >= b {
-        (
-            a,
-            b,
-            (p1.x - p0.x) + (p2.x - p3.x),
-            (p1.y - p0.y) + (p2.y - p3.y),
-        )
-    } else {
-        (
-            b,
-            a,
-            (p2.x - p1.x) + (p3.x - p0.x),
-            (p2.y - p1.y) + (p3.y - p0.y),
-        )
-    };
-    let usable = long > 0.0 && long.is_finite() && (vx != 0.0 || vy != 0.0);
+    let [a, b] = side_pairs(corners);
+    let (long, short) = if a.len >= b.len { (a, b) } else { (b, a) };
+    let usable = long.len > 0.0 && long.len.is_finite() && (long.dx != 0.0 || long.dy != 0.0);
     usable.then(|| Axes {
-        long_deg: direction_deg(vx, vy),
-        long,
-        short,
+        long_deg: direction_deg(long.dx, long.dy),
+        long: long.len,
+        short: short.len,
     })
 }
 
