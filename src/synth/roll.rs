@@ -2,8 +2,8 @@
 //! frame, padded to its diagonal square, about its centre — pixels and ground-truth points alike.
 
 use crate::geometry::Point;
-use crate::imaging::{Planar, channel_mean};
 use crate::imaging::warp::{Border, Warp, sample_into};
+use crate::imaging::{Planar, channel_mean};
 use std::f64::consts::PI;
 use std::fmt;
 use std::str::FromStr;
