@@ -67,12 +67,13 @@ fn backbone(c: &mut Criterion) {
     c.bench_function("backbone 255", |b| {
         b.iter(|| nets.search_features(black_box(xs.view())).unwrap())
     });
+    let (mut fa, mut fb) = (x.clone(), x.clone());
     c.bench_function("backbone 255 x2 parallel lanes", |b| {
         b.iter(|| {
             let (l0, l1) = nets.lanes_mut().split_at_mut(1);
             rayon::join(
-                || l0[0].search_features(xs.view()).unwrap(),
-                || l1[0].search_features(xs.view()).unwrap(),
+                || l0[0].search_features(xs.view(), &mut fa).unwrap(),
+                || l1[0].search_features(xs.view(), &mut fb).unwrap(),
             )
         })
     });

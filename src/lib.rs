@@ -9,8 +9,12 @@
 //! - [`imaging`]: decoding frames to planar `f32`, rotated and scaled patch sampling.
 //! - [`features`]: the [`features::FeatureExtractor`] trait, FHOG, grey and colour channels.
 //! - [`fourier`]: FFT plans, windows, labels, correlation, ridge-regression filters, peaks.
-//! - [`tracking`]: the tracker trait, parameters and presets, the SiamFC- and CFNet-style bases
-//!   and the D, S, R consistencies.
+//! - [`tracking`]: the tracker trait, parameters and presets, the SiamFC- and CFNet-style bases,
+//!   the learned NanoTrack v2 tracker, and the D, S, R consistencies they share.
+//! - [`backbone`]: reading ONNX networks and running them in rotrack's own interpreter (plans,
+//!   kernels); depends on nothing above [`imaging`].
+//! - [`models`]: where the learned presets' network files are looked for, fetched and checked.
+//! - [`pool`]: rayon pool helpers (a polling partner worker for a frame's parallel sections).
 //! - [`eval`]: datasets (VOT and OTB layouts), VOT-compatible overlap, experiments, metrics,
 //!   reports.
 //! - [`synth`]: deterministic synthetic sequences with exact ground truth, and camera roll of real ones.

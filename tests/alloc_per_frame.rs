@@ -1,15 +1,20 @@
 //! Heap allocations per `Tracker::update()` for every preset, counted by a wrapping global allocator
 //! on a synthetic rotating sequence after a few warm-up frames (the per-frame hot path is bounded),
-//! and the same trajectories when the trackers run concurrently on rayon threads.
+//! and the same trajectories when the trackers run concurrently on rayon threads. The learned
+//! presets' test needs the NanoTrack v2 network files and is ignored without them.
+
+mod backbone_common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 use rotrack::geometry::RotatedRect;
 use rotrack::imaging::Planar;
 use rotrack::synth::{SynthConfig, generate};
-use rotrack::tracking::{self, Params, params::PRESETS};
+use rotrack::tracking::params::{LEARNED_PRESETS, PRESETS};
+use rotrack::tracking::{self, Params};
 
 /// `System`, counting every allocation and reallocation.
 struct Counting;
@@ -43,16 +48,16 @@ const WARM_UP: usize = 3;
 const COUNTED: usize = 12;
 
 /// Allocations allowed per counted update, every preset: the trackers own all their buffers.
-/// (Before the buffers were made tracker-owned: cfnet/cfnet-d 2, cfnet-ds/-dsr 4, siamfc/-d 11,
-/// siamfc-ds 13, siamfc-dsr 25.)
 const BOUND: usize = 0;
+
+/// Held by each test while it counts: the counter is global to the process.
+static COUNTING: Mutex<()> = Mutex::new(());
 
 /// Runs `preset` from frame 0 through the warm-up, then the counted updates; returns the
 /// allocations made during the counted updates (meaningful only when nothing else runs) and an
 /// FNV-1a digest of the bits of every counted estimate (a fingerprint of the trajectory).
-fn run(preset: &str, frames: &[Planar], start: RotatedRect) -> (usize, u64) {
-    let params = Params::preset(preset).unwrap();
-    let mut tracker = tracking::build(&params).unwrap();
+fn run(params: &Params, frames: &[Planar], start: RotatedRect) -> (usize, u64) {
+    let mut tracker = tracking::build(params).unwrap();
     tracker.initialize(&frames[0], start).unwrap();
     for f in &frames[1..=WARM_UP] {
         tracker.update(f).unwrap();
@@ -81,24 +86,24 @@ fn run(preset: &str, frames: &[Planar], start: RotatedRect) -> (usize, u64) {
     (count, digest)
 }
 
-/// One test only: the counter is global, so nothing else may run in this process meanwhile.
-/// Afterwards every preset runs again, all at once on rayon's pool (as the TraX server updates its
-/// trackers): each trajectory must be bit-identical to its single-threaded run.
-#[test]
-fn per_frame_allocations_are_bounded_and_threads_do_not_change_results() {
+/// Counts every preset's allocations on a rayon worker (as in the TraX server), then runs them
+/// again, all at once on rayon's pool: each trajectory must be bit-identical to its
+/// single-threaded run.
+fn check(presets: &[(&str, Params)]) {
+    let _counting = COUNTING.lock().unwrap_or_else(|e| e.into_inner());
     let seq = generate(&SynthConfig::rotating());
     let frames: Vec<Planar> = (0..1 + WARM_UP + COUNTED).map(|t| seq.frame(t)).collect();
     let start = seq.truth(0);
     let mut failures = Vec::new();
     let mut digests = Vec::new();
-    // The updates run on a rayon worker, as in the TraX server: a parallel call made from outside
-    // a pool queues a job in rayon's global injector, which allocates a block every 63 jobs.
+    // A parallel call made from outside a pool queues a job in rayon's global injector, which
+    // allocates a block every 63 jobs.
     let worker = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap();
-    for preset in PRESETS {
-        let (count, digest) = worker.install(|| run(preset, &frames, start));
+    for (preset, params) in presets {
+        let (count, digest) = worker.install(|| run(params, &frames, start));
         let per_frame = count.div_ceil(COUNTED);
         println!(
             "{preset:>10}: {count} allocations in {COUNTED} updates ({per_frame}/frame), estimates {digest:016x}"
@@ -116,13 +121,39 @@ fn per_frame_allocations_are_bounded_and_threads_do_not_change_results() {
         .build()
         .unwrap();
     let parallel: Vec<u64> = pool.install(|| {
-        PRESETS
+        presets
             .par_iter()
-            .map(|p| run(p, &frames, start).1)
+            .map(|(_, p)| run(p, &frames, start).1)
             .collect()
     });
     assert_eq!(
         parallel, digests,
         "trajectories differ when the presets run in parallel"
     );
+}
+
+#[test]
+fn hand_crafted_presets_allocate_nothing_per_frame_and_threads_do_not_change_results() {
+    let presets: Vec<(&str, Params)> = PRESETS
+        .iter()
+        .map(|&name| (name, Params::preset(name).unwrap()))
+        .collect();
+    check(&presets);
+}
+
+#[test]
+#[ignore = "needs the NanoTrack v2 network files (ROTRACK_MODELS)"]
+fn learned_presets_allocate_nothing_per_frame_and_threads_do_not_change_results() {
+    let dir = backbone_common::model_dir();
+    let presets: Vec<(&str, Params)> = LEARNED_PRESETS
+        .iter()
+        .map(|&name| {
+            let mut params = Params::preset(name).unwrap();
+            if let Params::Nano(p) = &mut params {
+                p.model_dir = Some(dir.clone());
+            }
+            (name, params)
+        })
+        .collect();
+    check(&presets);
 }

@@ -32,10 +32,13 @@ fn second_lane_and_threads_give_identical_features() {
         nets.search_features(b.view()).unwrap(),
     );
     let (l0, l1) = nets.lanes_mut().split_at_mut(1);
-    let par = rayon::join(
-        || l0[0].search_features(a.view()).unwrap(),
-        || l1[0].search_features(b.view()).unwrap(),
+    let features = || Array3::zeros((48, 16, 16));
+    let (mut fa, mut fb) = (features(), features());
+    rayon::join(
+        || l0[0].search_features(a.view(), &mut fa).unwrap(),
+        || l1[0].search_features(b.view(), &mut fb).unwrap(),
     );
+    let par = (fa, fb);
     assert_eq!(
         seq, par,
         "parallel lanes must reproduce the sequential features bit for bit"

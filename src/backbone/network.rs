@@ -61,40 +61,44 @@ impl Runner {
         }
     }
 
-    /// Runs the plan on `inputs` (each checked to be of its `(c, h, w)` shape) and returns its
-    /// outputs, each checked against `(c, h, w)` of `outputs`.
-    fn run(
+    /// Runs the plan on `inputs` (each a standard-layout view checked to be of its `(c, h, w)`
+    /// shape) and copies its output into `out`, which takes the shape `output` (no allocation once
+    /// `out` has it).
+    fn run_into<const N: usize>(
         &mut self,
         stage: &'static str,
-        inputs: &[(ArrayView3<f32>, [usize; 3])],
-        outputs: &[[usize; 3]],
-    ) -> Result<Vec<Array3<f32>>, BackboneError> {
-        let mut data = Vec::with_capacity(inputs.len());
-        for (view, shape) in inputs {
+        inputs: [(ArrayView3<f32>, [usize; 3]); N],
+        output: [usize; 3],
+        out: &mut Array3<f32>,
+    ) -> Result<(), BackboneError> {
+        let mut slices: [&[f32]; N] = [&[]; N];
+        for (slice, (view, shape)) in slices.iter_mut().zip(&inputs) {
             check_shape(stage, view.shape(), shape)?;
-            data.push(view.as_standard_layout());
+            *slice = view.as_slice().ok_or_else(|| BackboneError::Inference {
+                stage,
+                message: "input is not in standard layout".into(),
+            })?;
         }
-        let slices: Vec<&[f32]> = data.iter().filter_map(|a| a.as_slice()).collect();
         self.plan
             .run(&mut self.state, &slices)
             .map_err(inference(stage))?;
-        outputs
-            .iter()
-            .enumerate()
-            .map(|(k, &shape)| {
-                let out = self
-                    .plan
-                    .output(&self.state, k)
-                    .ok_or(BackboneError::Inference {
-                        stage,
-                        message: format!("no output {k}"),
-                    })?;
-                Array3::from_shape_vec(shape, out.to_vec()).map_err(|e| BackboneError::Inference {
-                    stage,
-                    message: e.to_string(),
-                })
-            })
-            .collect()
+        let result = self
+            .plan
+            .output(&self.state, 0)
+            .ok_or_else(|| BackboneError::Inference {
+                stage,
+                message: "no output".into(),
+            })?;
+        if out.shape() != output {
+            *out = Array3::zeros(output);
+        }
+        let dst = out.as_slice_mut().filter(|d| d.len() == result.len());
+        let dst = dst.ok_or_else(|| BackboneError::Inference {
+            stage,
+            message: format!("output has {} values, expected {output:?}", result.len()),
+        })?;
+        dst.copy_from_slice(result);
+        Ok(())
     }
 }
 
@@ -196,16 +200,21 @@ fn inference(stage: &'static str) -> impl Fn(GraphError) -> BackboneError {
 
 const TEMPLATE_FEATURES: [usize; 3] = [CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS];
 const SEARCH_FEATURES: [usize; 3] = [CHANNELS, SCORE_CELLS, SCORE_CELLS];
+/// Shape of [`HeadOutput::cls`].
+pub const CLASSES: [usize; 3] = [2, SCORE_CELLS, SCORE_CELLS];
+/// Shape of [`HeadOutput::loc`].
+pub const BOXES: [usize; 3] = [4, SCORE_CELLS, SCORE_CELLS];
 
 impl Lane {
-    /// Search features `(48, 16, 16)` of a `(3, 255, 255)` crop (raw 0–255, network channel order).
-    pub fn search_features(&mut self, crop: ArrayView3<f32>) -> Result<Array3<f32>, BackboneError> {
-        let mut out = self.search.run(
-            "search",
-            &[(crop, [3, INSTANCE, INSTANCE])],
-            &[SEARCH_FEATURES],
-        )?;
-        Ok(out.remove(0))
+    /// Search features `(48, 16, 16)` of a `(3, 255, 255)` crop (raw 0–255, network channel
+    /// order), into `out`.
+    pub fn search_features(
+        &mut self,
+        crop: ArrayView3<f32>,
+        out: &mut Array3<f32>,
+    ) -> Result<(), BackboneError> {
+        let input = [(crop, [3, INSTANCE, INSTANCE])];
+        self.search.run_into("search", input, SEARCH_FEATURES, out)
     }
 
     /// Runs the head on template features `(48, 8, 8)` and search features `(48, 16, 16)`.
@@ -214,41 +223,46 @@ impl Lane {
         template: ArrayView3<f32>,
         search: ArrayView3<f32>,
     ) -> Result<HeadOutput, BackboneError> {
-        Ok(HeadOutput {
-            cls: self.classify(template, search)?,
-            loc: self.boxes(template, search)?,
-        })
+        let mut out = HeadOutput {
+            cls: Array3::zeros(CLASSES),
+            loc: Array3::zeros(BOXES),
+        };
+        self.classify(template, search, &mut out.cls)?;
+        self.boxes(template, search, &mut out.loc)?;
+        Ok(out)
     }
 
-    /// The head's classification branch alone: [`HeadOutput::cls`].
+    /// The head's classification branch alone ([`HeadOutput::cls`]), into `out`.
     pub fn classify(
         &mut self,
         template: ArrayView3<f32>,
         search: ArrayView3<f32>,
-    ) -> Result<Array3<f32>, BackboneError> {
-        branch(&mut self.cls, template, search, 2)
+        out: &mut Array3<f32>,
+    ) -> Result<(), BackboneError> {
+        branch(&mut self.cls, template, search, CLASSES, out)
     }
 
-    /// The head's box branch alone: [`HeadOutput::loc`].
+    /// The head's box branch alone ([`HeadOutput::loc`]), into `out`.
     pub fn boxes(
         &mut self,
         template: ArrayView3<f32>,
         search: ArrayView3<f32>,
-    ) -> Result<Array3<f32>, BackboneError> {
-        branch(&mut self.loc, template, search, 4)
+        out: &mut Array3<f32>,
+    ) -> Result<(), BackboneError> {
+        branch(&mut self.loc, template, search, BOXES, out)
     }
 }
 
-/// Runs one branch of the head (its plan in `runner`), whose output has `channels` maps.
+/// Runs one branch of the head (its plan in `runner`), whose output has shape `output`.
 fn branch(
     runner: &mut Runner,
     template: ArrayView3<f32>,
     search: ArrayView3<f32>,
-    channels: usize,
-) -> Result<Array3<f32>, BackboneError> {
+    output: [usize; 3],
+    out: &mut Array3<f32>,
+) -> Result<(), BackboneError> {
     let inputs = [(template, TEMPLATE_FEATURES), (search, SEARCH_FEATURES)];
-    let mut out = runner.run("head", &inputs, &[[channels, SCORE_CELLS, SCORE_CELLS]])?;
-    Ok(out.remove(0))
+    runner.run_into("head", inputs, output, out)
 }
 
 impl Networks {
@@ -283,15 +297,14 @@ impl Networks {
             ("input1", [1, CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS]),
             ("input2", [1, CHANNELS, SCORE_CELLS, SCORE_CELLS]),
         ];
-        let branch = |name: &str, channels: usize| {
-            let shape = [1, channels, SCORE_CELLS, SCORE_CELLS];
-            plan(&head, &hd, &head_inputs, &[name], &[shape])
+        let branch = |name: &str, [c, h, w]: [usize; 3]| {
+            plan(&head, &hd, &head_inputs, &[name], &[[1, c, h, w]])
         };
         let mut nets = Self {
             template: Runner::new(&template),
             search_plan,
-            cls_plan: branch("output1", 2)?,
-            loc_plan: branch("output2", 4)?,
+            cls_plan: branch("output1", CLASSES)?,
+            loc_plan: branch("output2", BOXES)?,
             lanes: Vec::new(),
             split: false,
         };
@@ -330,10 +343,12 @@ impl Networks {
     }
 
     fn lane0(&mut self) -> Result<&mut Lane, BackboneError> {
-        self.lanes.first_mut().ok_or(BackboneError::Inference {
-            stage: "search",
-            message: "no lane".into(),
-        })
+        self.lanes
+            .first_mut()
+            .ok_or_else(|| BackboneError::Inference {
+                stage: "search",
+                message: "no lane".into(),
+            })
     }
 
     /// Template features `(48, 8, 8)` of a `(3, 127, 127)` crop (raw 0–255, network channel order).
@@ -341,17 +356,18 @@ impl Networks {
         &mut self,
         crop: ArrayView3<f32>,
     ) -> Result<Array3<f32>, BackboneError> {
-        let mut out = self.template.run(
-            "template",
-            &[(crop, [3, EXEMPLAR, EXEMPLAR])],
-            &[TEMPLATE_FEATURES],
-        )?;
-        Ok(out.remove(0))
+        let mut out = Array3::zeros(TEMPLATE_FEATURES);
+        let input = [(crop, [3, EXEMPLAR, EXEMPLAR])];
+        self.template
+            .run_into("template", input, TEMPLATE_FEATURES, &mut out)?;
+        Ok(out)
     }
 
     /// Search features on the first lane (see [`Lane::search_features`]).
     pub fn search_features(&mut self, crop: ArrayView3<f32>) -> Result<Array3<f32>, BackboneError> {
-        self.lane0()?.search_features(crop)
+        let mut out = Array3::zeros(SEARCH_FEATURES);
+        self.lane0()?.search_features(crop, &mut out)?;
+        Ok(out)
     }
 
     /// The head on the first lane (see [`Lane::head`]).

@@ -58,16 +58,19 @@ pub fn sample_into(frame: ArrayView3<f32>, warp: &Warp, border: Border, out: &mu
     });
 }
 
-/// Planes handled without allocating (more go through a `Vec`); also the most planes whose rows
-/// [`sample_planes`] splits over two threads.
+/// The most planes whose rows [`sample_planes`] splits over two threads.
 const STACK_PLANES: usize = 4;
+
+/// Planes [`with_planes`] hands out without allocating (more go through a `Vec`): a backbone
+/// feature map's 48 channels fit.
+const ARRAY_PLANES: usize = 64;
 
 /// Runs `f` on `data` cut into its planes of `plane` values (a whole number of them, `plane > 0`).
 pub fn with_planes<R>(data: &mut [f32], plane: usize, f: impl FnOnce(&mut [&mut [f32]]) -> R) -> R {
     let n = data.len() / plane.max(1);
     let mut chunks = data.chunks_exact_mut(plane.max(1));
-    if n <= STACK_PLANES {
-        let mut planes: [&mut [f32]; STACK_PLANES] = Default::default();
+    if n <= ARRAY_PLANES {
+        let mut planes: [&mut [f32]; ARRAY_PLANES] = std::array::from_fn(|_| Default::default());
         for (slot, chunk) in planes.iter_mut().zip(&mut chunks) {
             *slot = chunk;
         }

@@ -83,9 +83,11 @@ enum Op {
         k: usize,
         n: usize,
     },
+    /// Axes permuted: output axis `i` has extent `shape[i]` and steps `strides[i]` through the
+    /// input (at most [`MAX_TRANSPOSE_RANK`] axes).
     Transpose {
         shape: Vec<usize>,
-        perm: Vec<usize>,
+        strides: Vec<usize>,
     },
 }
 
@@ -126,6 +128,9 @@ struct Work {
 /// Multiply-adds from which a convolution is split over two threads: smaller ones cost less than
 /// the few microseconds a split takes with a polling partner ([`crate::pool::with_partner`]).
 const SPLIT_MACS: usize = 1 << 18;
+
+/// Most axes a Transpose may have (its running index lives on the stack).
+const MAX_TRANSPOSE_RANK: usize = 8;
 
 impl State {
     /// Makes every large convolution of later runs split its output channels in two halves

@@ -2,7 +2,7 @@
 //! split over two threads) and reading the outputs.
 
 use super::{BinOp, ConvKind, ConvShape, Filter, GraphError, Op, Plan, SPLIT_MACS, Scratch, Slot};
-use super::{State, Step, Work, kernels, numel};
+use super::{MAX_TRANSPOSE_RANK, State, Step, Work, kernels, numel};
 
 impl Plan {
     /// Fresh buffers for running this plan.
@@ -127,7 +127,7 @@ impl Plan {
                     kernels::matmul(at, bt, &mut y[t * m * n..][..m * n], *m, *k, *n);
                 }
             }
-            Op::Transpose { shape, perm } => transpose(x, shape, perm, y),
+            Op::Transpose { shape, strides } => transpose(x, shape, strides, y),
         }
     }
 }
@@ -171,22 +171,17 @@ fn conv(x: &[f32], g: &ConvShape, f: &Filter, kind: ConvKind, work: &mut Work, y
     }
 }
 
-/// `y` = `x` (of `shape`) with its axes permuted: output axis `i` is input axis `perm[i]`.
-fn transpose(x: &[f32], shape: &[usize], perm: &[usize], y: &mut [f32]) {
-    let rank = shape.len();
-    let mut in_strides = vec![1; rank];
-    for i in (0..rank.saturating_sub(1)).rev() {
-        in_strides[i] = in_strides[i + 1] * shape[i + 1];
-    }
-    let out_shape: Vec<usize> = perm.iter().map(|&d| shape[d]).collect();
-    let strides: Vec<usize> = perm.iter().map(|&d| in_strides[d]).collect();
-    let mut idx = vec![0usize; rank];
+/// `y` = `x` read along the permuted axes: output axis `i` has extent `shape[i]` and steps
+/// `strides[i]` through `x` (no allocation: the index lives on the stack).
+fn transpose(x: &[f32], shape: &[usize], strides: &[usize], y: &mut [f32]) {
+    let rank = shape.len().min(MAX_TRANSPOSE_RANK);
+    let mut idx = [0usize; MAX_TRANSPOSE_RANK];
     for out in y.iter_mut() {
-        let offset: usize = idx.iter().zip(&strides).map(|(i, s)| i * s).sum();
+        let offset: usize = idx[..rank].iter().zip(strides).map(|(i, s)| i * s).sum();
         *out = x[offset];
         for a in (0..rank).rev() {
             idx[a] += 1;
-            if idx[a] < out_shape[a] {
+            if idx[a] < shape[a] {
                 break;
             }
             idx[a] = 0;

@@ -8,7 +8,7 @@ use super::{ConvShape, Filter, Scratch, grown, narrow};
 
 /// Output channels that one pass of [`general`] computes together (they share every load of the
 /// input phases).
-const GROUP: usize = 8;
+pub(super) const GROUP: usize = 8;
 
 /// Outputs per channel of one block of [`general`]: with [`GROUP`] channels, 128 accumulators in
 /// registers.
@@ -33,11 +33,15 @@ pub fn general(
     let depth = g.cin * taps;
     let wide = grown(&mut scratch.wide, GROUP * wide_len);
     // Taps over (input channel, ky, kx), the weights' order within an output channel.
-    let offsets: Vec<usize> = (0..depth)
-        .map(|t| (t / taps) * per_channel + tap_offset(g, (t % taps) / g.kw, t % g.kw))
-        .collect();
+    let offsets = &mut scratch.offsets;
+    offsets.clear();
+    offsets.extend(
+        (0..depth).map(|t| (t / taps) * per_channel + tap_offset(g, (t % taps) / g.kw, t % g.kw)),
+    );
     let outs = y[..channels.len() * plane_out].chunks_mut(GROUP * plane_out);
-    let mut weights = vec![[0.0f32; GROUP]; depth];
+    let weights = &mut scratch.group_weights;
+    weights.clear();
+    weights.resize(depth, [0.0f32; GROUP]);
     for (c0, out) in channels.clone().step_by(GROUP).zip(outs) {
         let n = GROUP.min(channels.end - c0);
         let mut bias = [0.0f32; GROUP];
@@ -48,7 +52,7 @@ pub fn general(
             }
         }
         for start in (0..wide_len).step_by(GENERAL_BLOCK) {
-            let acc = group_block(phases, &offsets, &weights, bias, start);
+            let acc = group_block(phases, offsets, weights, bias, start);
             for (k, a) in acc.iter().enumerate().take(n) {
                 wide[k * wide_len + start..][..GENERAL_BLOCK].copy_from_slice(a);
             }

@@ -19,16 +19,15 @@ pub fn depthwise(
 ) {
     let (plane_in, plane_out, taps) = (g.h * g.w, g.oh * g.ow, g.kh * g.kw);
     let (pw, wide_len) = (g.phase_width(), g.wide_len());
-    let (phases, wide) = scratch.buffers(g);
+    let (phases, wide, offsets) = scratch.buffers(g);
     phases.fill(0.0);
-    let offsets: Vec<usize> = (0..taps)
-        .map(|t| tap_offset(g, t / g.kw, t % g.kw))
-        .collect();
+    offsets.clear();
+    offsets.extend((0..taps).map(|t| tap_offset(g, t / g.kw, t % g.kw)));
     for (c, out) in channels.zip(y.chunks_exact_mut(plane_out)) {
         fill_phases(&x[c * plane_in..][..plane_in], g, phases);
         let wc = &f.weights[c * taps..][..taps];
         let acc = &mut wide[..wide_len];
-        taps_into(phases, &offsets, wc, f.bias[c], acc);
+        taps_into(phases, offsets, wc, f.bias[c], acc);
         narrow(acc, pw, g.ow, f.act, out);
     }
 }

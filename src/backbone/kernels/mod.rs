@@ -20,9 +20,6 @@ pub use pointwise::{pack_rows, pointwise};
 
 use std::ops::Range;
 
-use ndarray::linalg::general_mat_mul;
-use ndarray::{ArrayView2, ArrayViewMut2};
-
 /// An element-wise function, applied alone or fused into the convolution that feeds it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Act {
@@ -156,12 +153,15 @@ pub struct Filter {
     pub act: Act,
 }
 
-/// Reusable scratch of one thread's convolutions: one input channel's phase planes and a wide
-/// output plane. Grows to the largest convolution it has served.
+/// Reusable scratch of one thread's convolutions: one input channel's phase planes, a wide
+/// output plane, the tap offsets and a dense convolution's regrouped weights. Grows to the
+/// largest convolution it has served.
 #[derive(Debug, Default)]
 pub struct Scratch {
     phases: Vec<f32>,
     wide: Vec<f32>,
+    offsets: Vec<usize>,
+    group_weights: Vec<[f32; dense::GROUP]>,
 }
 
 fn grown(v: &mut Vec<f32>, n: usize) -> &mut [f32] {
@@ -172,14 +172,14 @@ fn grown(v: &mut Vec<f32>, n: usize) -> &mut [f32] {
 }
 
 impl Scratch {
-    /// The phases and the wide output plane for `g`.
-    fn buffers(&mut self, g: &ConvShape) -> (&mut [f32], &mut [f32]) {
+    /// The phases, the wide output plane for `g` and the tap offsets.
+    fn buffers(&mut self, g: &ConvShape) -> (&mut [f32], &mut [f32], &mut Vec<usize>) {
         let phases = grown(
             &mut self.phases,
             g.stride * g.stride * g.phase_len() + g.slack(),
         );
         let wide = grown(&mut self.wide, g.wide_len());
-        (phases, wide)
+        (phases, wide, &mut self.offsets)
     }
 }
 
@@ -194,13 +194,25 @@ fn narrow(wide: &[f32], pw: usize, ow: usize, act: Act, out: &mut [f32]) {
     }
 }
 
-/// `y (m × n) = a (m × k) · b (k × n)`, all row-major and contiguous.
+/// `y (m × n) = a (m × k) · b (k × n)`, all row-major and contiguous: each row of `y` summed
+/// over `k` in order from 0, a row of `b` at a time (the inner loop runs along contiguous rows and
+/// vectorises; nothing is allocated).
 pub fn matmul(a: &[f32], b: &[f32], y: &mut [f32], m: usize, k: usize, n: usize) {
-    // The shapes were checked when the plan was built; a mismatch here is a bug in the plan.
-    let a = ArrayView2::from_shape((m, k), &a[..m * k]).expect("matmul: a matches (m, k)");
-    let b = ArrayView2::from_shape((k, n), &b[..k * n]).expect("matmul: b matches (k, n)");
-    let mut y = ArrayViewMut2::from_shape((m, n), &mut y[..m * n]).expect("matmul: y matches");
-    general_mat_mul(1.0, &a, &b, 0.0, &mut y);
+    if k == 0 {
+        y[..m * n].fill(0.0);
+        return;
+    }
+    for (yi, ai) in y[..m * n]
+        .chunks_exact_mut(n.max(1))
+        .zip(a.chunks_exact(k.max(1)))
+    {
+        yi.fill(0.0);
+        for (&aik, bk) in ai.iter().zip(b.chunks_exact(n.max(1))) {
+            for (o, &v) in yi.iter_mut().zip(bk) {
+                *o += aik * v;
+            }
+        }
+    }
 }
 
 /// Mean of each of the `x.len() / plane` planes of `x`, into `y`.

@@ -1,8 +1,7 @@
 //! The pointwise kernels for x86-64: blocks of 6 output rows × 16 columns (AVX2 and FMA) or × 32
 //! columns (AVX-512F), held in twelve vector registers across the whole input depth, reading `x`
 //! in place (one column strip of it stays in the L1 cache across the row panels) and storing each
-//! value once, with bias and activation. `matrixmultiply` packs both operands on every call
-//! instead. Both kernels come from one body (`panel_kernel!`), so every output value goes through
+//! value once, with bias and activation. Both kernels come from one body (`panel_kernel!`), so every output value goes through
 //! the same multiply-adds, bias and activation in the same order: their results are identical.
 
 #[cfg(target_arch = "x86_64")]

@@ -1,5 +1,6 @@
 //! Network passes of one frame: search crops through the backbone, then head branches, spread
-//! over the network lanes in a fixed job order (the results do not depend on the lane count).
+//! over the network lanes in a fixed job order (the results do not depend on the lane count),
+//! each into a buffer the caller owns.
 
 use std::time::{Duration, Instant};
 
@@ -48,65 +49,64 @@ impl StageTimes {
     }
 }
 
-/// A lane with its own search-crop buffer and the time it spent.
+/// A lane with its own search-crop buffer and the time it spent in this call.
 pub(super) struct Worker<'a> {
     lane: &'a mut Lane,
     crop: &'a mut Array3<f32>,
-    times: StageTimes,
+    times: &'a mut StageTimes,
 }
 
-/// One worker per lane, at most `jobs` of them (and at least one).
-fn workers<'a>(
-    lanes: &'a mut [Lane],
-    crops: &'a mut [Array3<f32>],
-    jobs: usize,
-) -> Vec<Worker<'a>> {
-    let mut workers: Vec<Worker> = lanes
-        .iter_mut()
-        .zip(crops.iter_mut())
-        .map(|(lane, crop)| Worker {
-            lane,
-            crop,
-            times: StageTimes::default(),
-        })
-        .collect();
-    workers.truncate(jobs.max(1));
-    workers
-}
+/// A lane's share of one call: its lane, crop buffer and clock, and its jobs with their outputs.
+type Share<'a, J, O> = (
+    ((&'a mut Lane, &'a mut Array3<f32>), &'a mut StageTimes),
+    (&'a [J], &'a mut [O]),
+);
 
-/// Runs `jobs` on the lanes, job `i` on lane `i mod L` (in job order within a lane), and returns
-/// the results in job order. Each job only reads its inputs and its lane's reusable state, so the
-/// results are the same for any lane count and any rayon pool size.
-fn on_lanes<J: Sync, R: Send>(
+/// Runs `jobs` on the lanes, writing job `i`'s result into `outs[i]`: the jobs are cut into one
+/// contiguous run per lane (in job order within a lane). Each job only reads its inputs and its
+/// lane's reusable state, so the results are the same for any lane count and any rayon pool
+/// size; nothing is allocated.
+fn on_lanes<J: Sync, O: Send>(
     lanes: &mut [Lane],
-    crops: &mut [Array3<f32>],
+    (crops, lane_times): (&mut [Array3<f32>], &mut [StageTimes]),
     times: &mut StageTimes,
     jobs: &[J],
-    f: impl Fn(&mut Worker, &J) -> Result<R, BackboneError> + Sync,
-) -> Result<Vec<R>, TrackError> {
-    let mut workers = workers(lanes, crops, jobs.len());
-    let n = workers.len();
-    let run = |(l, w): (usize, &mut Worker)| -> Vec<(usize, Result<R, BackboneError>)> {
-        (l..jobs.len())
-            .step_by(n)
-            .map(|i| (i, f(w, &jobs[i])))
-            .collect()
+    outs: &mut [O],
+    f: impl Fn(&mut Worker, &J, &mut O) -> Result<(), BackboneError> + Sync,
+) -> Result<(), TrackError> {
+    let outs = outs
+        .get_mut(..jobs.len())
+        .ok_or_else(|| TrackError::Unavailable("too few network outputs".into()))?;
+    let n = lanes.len().min(crops.len()).min(lane_times.len());
+    let n = n.min(jobs.len()).max(1);
+    let chunk = jobs.len().div_ceil(n).max(1);
+    let run = |(((lane, crop), times), (jobs, outs)): Share<J, O>| {
+        *times = StageTimes::default();
+        let mut w = Worker { lane, crop, times };
+        jobs.iter().zip(outs).try_for_each(|(j, o)| f(&mut w, j, o))
     };
-    let per_lane: Vec<Vec<(usize, Result<R, BackboneError>)>> = if n > 1 {
-        workers.par_iter_mut().enumerate().map(run).collect()
+    let lanes = &mut lanes[..n];
+    let result = if n > 1 {
+        let shares = jobs.par_chunks(chunk).zip(outs.par_chunks_mut(chunk));
+        lanes
+            .par_iter_mut()
+            .zip(crops.par_iter_mut())
+            .zip(lane_times.par_iter_mut())
+            .zip(shares)
+            .try_for_each(run)
     } else {
-        workers.iter_mut().enumerate().map(run).collect()
+        let shares = jobs.chunks(chunk).zip(outs.chunks_mut(chunk));
+        lanes
+            .iter_mut()
+            .zip(crops.iter_mut())
+            .zip(lane_times.iter_mut())
+            .zip(shares)
+            .try_for_each(run)
     };
-    for w in &workers {
-        times.add(&w.times);
+    for t in lane_times.iter().take(n) {
+        times.add(t);
     }
-    let mut out: Vec<Option<R>> = (0..jobs.len()).map(|_| None).collect();
-    for (i, r) in per_lane.into_iter().flatten() {
-        out[i] = Some(r.map_err(backbone_err)?);
-    }
-    out.into_iter()
-        .map(|r| r.ok_or_else(|| TrackError::Unavailable("a network pass did not run".into())))
-        .collect()
+    result.map_err(backbone_err)
 }
 
 /// The search passes of one frame: crops of side `sides[i]` around the target, at its angle.
@@ -121,20 +121,11 @@ pub(super) struct SearchPasses<'a> {
     pub fill: [f32; 3],
 }
 
-/// A head pass: a template, and whether its box branch runs too (else only the classification
-/// branch, see [`super::params::LearnedRotationParams::shared_boxes`]).
-pub(super) struct HeadPass<'a> {
-    pub z: &'a Array3<f32>,
-    pub boxes: bool,
-}
-
-/// The head's outputs of one pass: class logits, and the boxes when they were computed.
-pub(super) type Head = (Array3<f32>, Option<Array3<f32>>);
-
-/// The network lanes with a search-crop buffer each, and the time spent per stage.
+/// The network lanes with a search-crop buffer and a clock each, and the time spent per stage.
 pub(super) struct Runner {
     pub nets: Networks,
     crops: Vec<Array3<f32>>,
+    lane_times: Vec<StageTimes>,
     pub times: StageTimes,
 }
 
@@ -149,71 +140,60 @@ impl Runner {
             crops: (0..lanes)
                 .map(|_| Array3::zeros((3, INSTANCE, INSTANCE)))
                 .collect(),
+            lane_times: vec![StageTimes::default(); lanes],
             times: StageTimes::default(),
         }
     }
 
-    /// Runs `jobs` on the lanes (see [`on_lanes`]).
-    pub fn on_lanes<J: Sync, R: Send>(
+    /// Runs `jobs` on the lanes, job `i` into `outs[i]` (see [`on_lanes`]).
+    pub fn on_lanes<J: Sync, O: Send>(
         &mut self,
         jobs: &[J],
-        f: impl Fn(&mut Worker, &J) -> Result<R, BackboneError> + Sync,
-    ) -> Result<Vec<R>, TrackError> {
+        outs: &mut [O],
+        f: impl Fn(&mut Worker, &J, &mut O) -> Result<(), BackboneError> + Sync,
+    ) -> Result<(), TrackError> {
         on_lanes(
             self.nets.lanes_mut(),
-            &mut self.crops,
+            (&mut self.crops, &mut self.lane_times),
             &mut self.times,
             jobs,
+            outs,
             f,
         )
     }
 
-    /// Runs the search passes, then the head on each template of `zs` with the first pass's
-    /// features: each template's classification branch and, if asked for, its box branch are
-    /// jobs of their own (they share only the inputs, so two lanes run them at once). Returns the
-    /// features per side and the head outputs per template, in order.
+    /// Runs the search passes into `features` (one per side), then the head `branches` (bank
+    /// entry, branch) of `t`'s templates on the first pass's features into `heads`: a template's
+    /// classification and box branches are jobs of their own (they share only the inputs, so
+    /// two lanes run them at once).
     pub fn search_then_heads(
         &mut self,
         passes: &SearchPasses,
-        zs: &[HeadPass],
-    ) -> Result<(Vec<Array3<f32>>, Vec<Head>), TrackError> {
-        let features = self.on_lanes(passes.sides, |w, &side| search_job(w, passes, side))?;
+        features: &mut [Array3<f32>],
+        branches: &[(usize, Branch)],
+        heads: &mut [Array3<f32>],
+    ) -> Result<(), TrackError> {
+        self.on_lanes(passes.sides, features, |w, &side, out| {
+            search_job(w, passes, side, out)
+        })?;
         let x = features
             .first()
             .ok_or_else(|| TrackError::Unavailable("no search pass".into()))?;
-        let branches: Vec<(usize, Branch)> = zs
-            .iter()
-            .enumerate()
-            .flat_map(|(k, pass)| {
-                let boxes = pass.boxes.then_some((k, Branch::Boxes));
-                std::iter::once((k, Branch::Classes)).chain(boxes)
-            })
-            .collect();
-        let outs = self.on_lanes(&branches, |w, &(k, branch)| {
-            branch_job(w, zs[k].z, x, branch)
-        })?;
-        let mut heads: Vec<Head> = Vec::with_capacity(zs.len());
-        for ((_, branch), out) in branches.iter().zip(outs) {
-            match branch {
-                Branch::Classes => heads.push((out, None)),
-                Branch::Boxes => {
-                    if let Some(h) = heads.last_mut() {
-                        h.1 = Some(out);
-                    }
-                }
-            }
-        }
-        Ok((features, heads))
+        let t = passes.target;
+        self.on_lanes(branches, heads, |w, &(a, branch), out| {
+            branch_job(w, t.template(a), x, branch, out)
+        })
     }
 }
 
 /// Crops the search region (side `side` frame pixels around the target, at its angle) into the
-/// worker's buffer and runs the search backbone on it.
+/// worker's buffer and runs the search backbone on it, into `out`.
 fn search_job(
     w: &mut Worker,
     passes: &SearchPasses,
     side: f64,
-) -> Result<Array3<f32>, BackboneError> {
+    out: &mut Array3<f32>,
+) -> Result<(), BackboneError> {
     let t0 = Instant::now();
     let t = passes.target;
     let spec = CropSpec {
@@ -230,23 +210,22 @@ fn search_job(
         w.crop,
     );
     let t1 = Instant::now();
-    let x = w.lane.search_features(w.crop.view())?;
+    w.lane.search_features(w.crop.view(), out)?;
     w.times.crop += t1 - t0;
     w.times.backbone += t1.elapsed();
     w.times.backbone_runs += 1;
-    Ok(x)
+    Ok(())
 }
 
-/// Runs the whole head (both branches) on one template/search pair.
+/// Runs the whole head (both branches) on one template/search pair, into `out`.
 pub(super) fn head_job(
     w: &mut Worker,
     z: &Array3<f32>,
     x: &Array3<f32>,
-) -> Result<HeadOutput, BackboneError> {
-    Ok(HeadOutput {
-        cls: branch_job(w, z, x, Branch::Classes)?,
-        loc: branch_job(w, z, x, Branch::Boxes)?,
-    })
+    out: &mut HeadOutput,
+) -> Result<(), BackboneError> {
+    branch_job(w, z, x, Branch::Classes, &mut out.cls)?;
+    branch_job(w, z, x, Branch::Boxes, &mut out.loc)
 }
 
 /// One branch of the head: they share only the inputs (template and search features).
@@ -258,26 +237,27 @@ pub(super) enum Branch {
     Boxes,
 }
 
-/// Runs one branch of the head on one template/search pair.
+/// Runs one branch of the head on one template/search pair, into `out`.
 pub(super) fn branch_job(
     w: &mut Worker,
     z: &Array3<f32>,
     x: &Array3<f32>,
     branch: Branch,
-) -> Result<Array3<f32>, BackboneError> {
+    out: &mut Array3<f32>,
+) -> Result<(), BackboneError> {
     let t0 = Instant::now();
-    let out = match branch {
+    let result = match branch {
         Branch::Classes => {
             w.times.head_runs += 1;
-            w.lane.classify(z.view(), x.view())
+            w.lane.classify(z.view(), x.view(), out)
         }
         Branch::Boxes => {
             w.times.box_runs += 1;
-            w.lane.boxes(z.view(), x.view())
+            w.lane.boxes(z.view(), x.view(), out)
         }
     };
     w.times.head += t0.elapsed();
-    out
+    result
 }
 
 /// Maps a backbone failure to the tracker's error.

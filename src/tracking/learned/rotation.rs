@@ -1,17 +1,27 @@
 //! R of the learned tracker: the angle evidence of the template bank, scored on the backbone
-//! features at the target or on the head's maps.
+//! features at the target or on the head's maps, and the pick among the head-scored angles.
+
+use std::time::Instant;
 
 use ndarray::{Array2, Array3};
 
+use super::STRIDE;
+use super::buffers::AngleBuffers;
 use super::params::{LearnedParams, LearnedRotationParams};
-use super::scoring::{Scored, argmax};
+use super::passes::{Branch, Runner, branch_job};
+use super::plan::Geometry;
+use super::scoring::{Scored, argmax, grid_point};
 use super::target::Target;
 use crate::backbone::network::{SCORE_CELLS, TEMPLATE_CELLS};
+use crate::geometry::Point;
 use crate::imaging::warp::{self, Border, Warp};
+use crate::tracking::TrackError;
+use crate::tracking::consistency::{fuse_slices, gaussian_weights_into};
 
 /// The search features `x` sampled on the template's grid around `at` (the target's offset from
-/// the crop centre, in cells); taps outside the map read 0, and all of it when `at` is not finite.
-pub(super) fn search_window(x: &Array3<f32>, at: (f64, f64)) -> Array3<f32> {
+/// the crop centre, in cells), into `window`; taps outside the map read 0, and all of it when
+/// `at` is not finite.
+pub(super) fn search_window(x: &Array3<f32>, at: (f64, f64), window: &mut Array3<f32>) {
     let n = TEMPLATE_CELLS;
     // Template cell (i, j) sits (j − n/2, i − n/2) cells from the target, which sits `at` from
     // search cell (SCORE_CELLS/2, SCORE_CELLS/2).
@@ -22,47 +32,55 @@ pub(super) fn search_window(x: &Array3<f32>, at: (f64, f64)) -> Array3<f32> {
         angle: 0.0,
         scale: 1.0,
     };
-    let mut window = Array3::<f32>::zeros((x.dim().0, n, n));
-    warp::sample_into(x.view(), &grid, Border::Constant([0.0; 3]), &mut window);
-    window
+    if window.dim() != (x.dim().0, n, n) {
+        *window = Array3::zeros((x.dim().0, n, n));
+    }
+    warp::sample_into(x.view(), &grid, Border::Constant([0.0; 3]), window);
+}
+
+/// Cell weights of [`feature_similarity`]: a Gaussian of σ `focus` times the target's half sides
+/// `size` (cells) about the template's centre; uniform for `focus ≤ 0`.
+fn focus_weights(size: (f64, f64), focus: f64) -> [[f64; TEMPLATE_CELLS]; TEMPLATE_CELLS] {
+    let n = TEMPLATE_CELLS;
+    let tmpl_half = (n / 2) as f64;
+    let mut weight = [[1.0; TEMPLATE_CELLS]; TEMPLATE_CELLS];
+    if focus <= 0.0 {
+        return weight;
+    }
+    let (sx, sy) = (
+        (focus * size.0 / 2.0).max(1e-3),
+        (focus * size.1 / 2.0).max(1e-3),
+    );
+    for (i, row) in weight.iter_mut().enumerate() {
+        for (j, w) in row.iter_mut().enumerate() {
+            let (dx, dy) = (j as f64 - tmpl_half, i as f64 - tmpl_half);
+            *w = (-0.5 * (dx * dx / (sx * sx) + dy * dy / (sy * sy))).exp();
+        }
+    }
+    weight
 }
 
 /// Cosine similarity of each bank template's features with `window`, the search features at the
-/// target ([`search_window`]), cells weighted by a Gaussian of σ `focus` times the target's half
-/// sides `size` (cells; 0: uniform).
+/// target ([`search_window`]), cells weighted by [`focus_weights`], into `sim`.
 fn feature_similarity(
     bank: &[Array3<f32>],
     window: &Array3<f32>,
     size: (f64, f64),
     focus: f64,
-) -> Vec<f64> {
+    sim: &mut Vec<f64>,
+) {
     let n = TEMPLATE_CELLS;
-    let tmpl_half = (n / 2) as f64;
     let ch = window.dim().0;
-    let weight = Array2::from_shape_fn((n, n), |(i, j)| {
-        if focus <= 0.0 {
-            return 1.0f64;
-        }
-        let (sx, sy) = (
-            (focus * size.0 / 2.0).max(1e-3),
-            (focus * size.1 / 2.0).max(1e-3),
-        );
-        let (dx, dy) = (j as f64 - tmpl_half, i as f64 - tmpl_half);
-        (-0.5 * (dx * dx / (sx * sx) + dy * dy / (sy * sy))).exp()
-    });
+    let weight = focus_weights(size, focus);
     let cosine = |z: &Array3<f32>| -> f64 {
-        if z.dim() != window.dim() {
+        if z.dim() != window.dim() || window.dim().1 != n || window.dim().2 != n {
             return 0.0;
         }
         let (mut zw, mut zz, mut ww) = (0.0f64, 0.0f64, 0.0f64);
         for c in 0..ch {
-            for i in 0..n {
-                for j in 0..n {
-                    let (a, b, g) = (
-                        z[[c, i, j]] as f64,
-                        window[[c, i, j]] as f64,
-                        weight[[i, j]],
-                    );
+            for (i, row) in weight.iter().enumerate() {
+                for (j, &g) in row.iter().enumerate() {
+                    let (a, b) = (z[[c, i, j]] as f64, window[[c, i, j]] as f64);
                     zw += g * a * b;
                     zz += g * a * a;
                     ww += g * b * b;
@@ -76,7 +94,8 @@ fn feature_similarity(
             0.0
         }
     };
-    bank.iter().map(cosine).collect()
+    sim.clear();
+    sim.extend(bank.iter().map(cosine));
 }
 
 /// A rotated bank entry's R evidence after this frame: the moving average (memory `decay`,
@@ -96,14 +115,15 @@ pub(super) fn feature_turn(
     window: &Array3<f32>,
     size: (f64, f64),
     r: &LearnedRotationParams,
+    sim: &mut Vec<f64>,
 ) -> f64 {
-    let sim = feature_similarity(&t.bank, window, size, r.feature_focus);
+    feature_similarity(&t.bank, window, size, r.feature_focus, sim);
     let (now, a0) = (t.angle, t.initial_angle);
     let off = |a: f64| crate::geometry::wrap_angle(a - a0).abs();
     let away = |rel: f64| !r.free_return || off(now + rel) > off(now);
     let (margin, decay) = (r.feature_margin, r.evidence_decay);
     evidence_turn(
-        &sim,
+        sim,
         &t.bank_angles,
         &mut t.angle_evidence,
         margin,
@@ -141,53 +161,149 @@ fn evidence_turn(
     best.0
 }
 
-/// R with the head's maps: each angle's score for the candidate step (its evidence less the
-/// rotation penalty) and its updated evidence. The evidence of a rotated angle is the moving
-/// average (memory `evidence_decay`) of its logit margin over the upright template's, both at
-/// their windowed peaks (the probabilities saturate and tie); the upright entry stays 0. Below
-/// `min_score` (the upright template's probability at its windowed peak) the angle holds: the
-/// rotated angles score −∞ and keep their evidence.
-pub(super) fn head_evidence(
-    p: &LearnedParams,
-    t: &Target,
-    maps: &[Scored],
-    angle_idx: &[usize],
-) -> (Vec<f64>, Vec<f64>) {
+/// R with the head's maps (`a.maps`): each angle's score for the candidate step (its evidence
+/// less the rotation penalty) into `a.scores`, and its updated evidence into `a.evidence`. The
+/// evidence of a rotated angle is the moving average (memory `evidence_decay`) of its logit
+/// margin over the upright template's, both at their windowed peaks (the probabilities saturate
+/// and tie); the upright entry stays 0. Below `min_score` (the upright template's probability at
+/// its windowed peak) the angle holds: the rotated angles score −∞ and keep their evidence.
+fn head_evidence(p: &LearnedParams, t: &Target, a: &mut AngleBuffers) {
     let r = &p.rotation;
+    let angle_idx = &a.idx;
+    let n = angle_idx.len().min(a.maps.len());
     let rotated = |i: usize| t.bank_angles[angle_idx[i]].abs() > 1e-9;
-    let peaks: Vec<(usize, usize)> = maps
-        .iter()
-        .map(|m| {
-            let (row, col, _) = argmax(m.windowed.view());
-            (row, col)
-        })
-        .collect();
-    let margins: Vec<f64> = maps
-        .iter()
-        .zip(&peaks)
-        .map(|(m, &at)| m.margin[at] as f64)
-        .collect();
-    let upright = (0..maps.len()).find(|&i| !rotated(i));
-    let upright_margin = upright.map_or(0.0, |i| margins[i]);
-    let confident = upright.is_none_or(|i| maps[i].score[peaks[i]] as f64 >= r.min_score);
-    let mut evidence = vec![0.0; maps.len()];
-    for (i, &a) in angle_idx.iter().enumerate() {
+    let maps = &a.maps[..n];
+    a.peaks.clear();
+    a.peaks.extend(maps.iter().map(|m| {
+        let (row, col, _) = argmax(m.windowed.view());
+        (row, col)
+    }));
+    a.margins.clear();
+    a.margins.extend(
+        maps.iter()
+            .zip(&a.peaks)
+            .map(|(m, &at)| m.margin[at] as f64),
+    );
+    let upright = (0..n).find(|&i| !rotated(i));
+    let upright_margin = upright.map_or(0.0, |i| a.margins[i]);
+    let confident = upright.is_none_or(|i| maps[i].score[a.peaks[i]] as f64 >= r.min_score);
+    a.evidence.clear();
+    a.evidence.resize(n, 0.0);
+    for (i, &b) in angle_idx[..n].iter().enumerate() {
         if !confident {
-            evidence[i] = t.angle_evidence[a];
+            a.evidence[i] = t.angle_evidence[b];
         } else if rotated(i) {
-            let lead = margins[i] - upright_margin;
-            evidence[i] = updated_evidence(t.angle_evidence[a], lead, r.evidence_decay);
+            let lead = a.margins[i] - upright_margin;
+            a.evidence[i] = updated_evidence(t.angle_evidence[b], lead, r.evidence_decay);
         }
     }
-    let scores = (0..maps.len())
-        .map(|i| match (confident, rotated(i)) {
+    a.scores.clear();
+    a.scores
+        .extend((0..n).map(|i| match (confident, rotated(i)) {
             (false, true) => f64::NEG_INFINITY,
             (false, false) => 0.0,
-            (true, true) => evidence[i] - r.penalty,
-            (true, false) => evidence[i],
-        })
-        .collect();
-    (scores, evidence)
+            (true, true) => a.evidence[i] - r.penalty,
+            (true, false) => a.evidence[i],
+        }));
+}
+
+/// R's pick among the head-scored angles: the winning angle (index into the angles in use) and
+/// its fused map (index into [`AngleBuffers::fused`]).
+pub(super) struct AnglePick {
+    pub win: usize,
+    pub fused: usize,
+}
+
+/// R with the head's maps: angles rank by their evidence ([`head_evidence`], into `a.evidence`)
+/// less the rotation penalty; the candidates are fused around the best of them and chosen by
+/// score per displacement, in score cells.
+pub(super) fn pick_angle(
+    p: &LearnedParams,
+    t: &Target,
+    g: &Geometry,
+    a: &mut AngleBuffers,
+) -> AnglePick {
+    let n = a.idx.len().min(a.maps.len());
+    if n < 2 {
+        a.fused[0].assign(&a.maps[0].windowed);
+        a.evidence.clear();
+        a.evidence.resize(n, 0.0);
+        return AnglePick { win: 0, fused: 0 };
+    }
+    head_evidence(p, t, a);
+    // Candidate positions in score-map cells: `pick_candidate` floors the displacement at one
+    // unit, so candidates on the previous cell or a neighbour compete on score alone.
+    let cell = STRIDE * g.crop_to_frame;
+    let cell = if cell.is_finite() && cell > 0.0 {
+        cell
+    } else {
+        1.0
+    };
+    let previous = Point::new(g.centre.x / cell, g.centre.y / cell);
+    let r = &p.rotation.common;
+    let AngleBuffers {
+        maps,
+        fused,
+        candidates,
+        scores,
+        ..
+    } = a;
+    let maps = &maps[..n];
+    let mut next = 0;
+    let chosen = candidates.choose(
+        n,
+        |i| scores[i],
+        r.candidates,
+        r.sigma,
+        previous,
+        |_, w| {
+            let out = &mut fused[next];
+            next += 1;
+            fuse_slices(windowed(maps), w, out);
+            let (row, col, v) = argmax(out.view());
+            let (dx, dy) = grid_point(row, col);
+            let q = g.to_frame(dx, dy, g.crop_to_frame);
+            (Point::new(q.x / cell, q.y / cell), v as f64)
+        },
+    );
+    let k = chosen.unwrap_or(0);
+    AnglePick {
+        win: candidates.order[k],
+        fused: k,
+    }
+}
+
+/// The windowed maps as row-major slices (see [`fuse_slices`]).
+fn windowed(maps: &[Scored]) -> impl Iterator<Item = &[f32]> {
+    maps.iter().map(|m| m.windowed.as_slice().unwrap_or(&[]))
+}
+
+/// A winner scored with borrowed boxes gets its own (into `a.own_boxes`), and its maps and fused
+/// map are made again with them.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn own_boxes(
+    runner: &mut Runner,
+    p: &LearnedParams,
+    hann: &Array2<f32>,
+    (z, x): (&Array3<f32>, &Array3<f32>),
+    g: &Geometry,
+    pick: &AnglePick,
+    a: &mut AngleBuffers,
+) -> Result<(), TrackError> {
+    runner.on_lanes(
+        &[Branch::Boxes],
+        std::slice::from_mut(&mut a.own_boxes),
+        |w, &b, out| branch_job(w, z, x, b, out),
+    )?;
+    let tp = Instant::now();
+    let (win, n) = (pick.win, a.idx.len().min(a.maps.len()));
+    a.owned = Some(win);
+    let cls = &a.outputs[a.slots[win].0];
+    a.maps[win].fill((cls, &a.own_boxes), g.tw, g.th, p, hann);
+    gaussian_weights_into(n, win as f64, p.rotation.common.sigma, &mut a.weights);
+    fuse_slices(windowed(&a.maps[..n]), &a.weights, &mut a.fused[pick.fused]);
+    runner.times.post += tp.elapsed();
+    Ok(())
 }
 
 #[cfg(test)]
@@ -207,7 +323,8 @@ mod tests {
             ((half + 0.5 + j as f64 - (n / 2) as f64) + 1.0) as f32 * (c + 1) as f32
         });
         let other = Array3::from_shape_fn((2, n, n), |(c, i, _)| (i + 1) as f32 * (2 - c) as f32);
-        let window = search_window(&x, (0.5, 0.0));
+        let mut window = Array3::zeros((2, n, n));
+        search_window(&x, (0.5, 0.0), &mut window);
         assert!(
             window
                 .iter()
@@ -215,13 +332,15 @@ mod tests {
                 .all(|(a, b)| (a - b).abs() < 1e-4)
         );
         let bank = [other, aligned];
+        let mut sim = Vec::new();
         for focus in [0.0, 1.0] {
-            let sim = feature_similarity(&bank, &window, (4.0, 3.0), focus);
+            feature_similarity(&bank, &window, (4.0, 3.0), focus, &mut sim);
             assert!((sim[1] - 1.0).abs() < 1e-6, "{sim:?}");
             assert!(sim[0] < 0.99, "{sim:?}");
         }
-        let nowhere = search_window(&x, (f64::NAN, 0.0));
-        let sim = feature_similarity(&bank, &nowhere, (4.0, 3.0), 1.0);
+        let mut nowhere = Array3::zeros((2, n, n));
+        search_window(&x, (f64::NAN, 0.0), &mut nowhere);
+        feature_similarity(&bank, &nowhere, (4.0, 3.0), 1.0, &mut sim);
         assert_eq!(sim, vec![0.0, 0.0]);
     }
 

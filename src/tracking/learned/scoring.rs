@@ -5,7 +5,7 @@ use ndarray::{Array2, Array3, ArrayView2};
 
 use super::STRIDE;
 use super::params::LearnedParams;
-use crate::backbone::network::{HeadOutput, SCORE_CELLS};
+use crate::backbone::network::SCORE_CELLS;
 use crate::geometry::RotatedRect;
 
 /// One evaluated (scale, angle) pair: the windowed score map and what decoding needs.
@@ -23,24 +23,36 @@ pub(super) struct Scored {
 }
 
 impl Scored {
-    /// Decodes one head output into scores, penalties and boxes for a target of crop size
-    /// `tw × th`, windowed by `hann`.
-    pub fn new(out: &HeadOutput, tw: f64, th: f64, p: &LearnedParams, hann: &Array2<f32>) -> Self {
+    /// Maps for one pass, all zero.
+    pub fn zeros() -> Self {
         let n = SCORE_CELLS;
-        let mut scored = Self {
+        Self {
             windowed: Array2::zeros((n, n)),
             score: Array2::zeros((n, n)),
             margin: Array2::zeros((n, n)),
             penalty: Array2::zeros((n, n)),
             boxes: Array3::zeros((4, n, n)),
-        };
+        }
+    }
+
+    /// Decodes one head output (class logits `cls`, box distances `loc`) into scores, penalties
+    /// and boxes for a target of crop size `tw × th`, windowed by `hann`; every cell is written.
+    pub fn fill(
+        &mut self,
+        (cls, loc): (&Array3<f32>, &Array3<f32>),
+        tw: f64,
+        th: f64,
+        p: &LearnedParams,
+        hann: &Array2<f32>,
+    ) {
+        let n = SCORE_CELLS;
         let target_sz = padded_size(tw, th);
         let target_ratio = tw / th.max(1e-9);
         let (k, wi) = (p.penalty_k, p.window_influence as f32);
         for r in 0..n {
             for c in 0..n {
-                let s = 1.0 / (1.0 + (out.cls[[0, r, c]] - out.cls[[1, r, c]]).exp());
-                let ltrb = [0, 1, 2, 3].map(|k| out.loc[[k, r, c]] as f64);
+                let s = 1.0 / (1.0 + (cls[[0, r, c]] - cls[[1, r, c]]).exp());
+                let ltrb = [0, 1, 2, 3].map(|k| loc[[k, r, c]] as f64);
                 let (bx, by, w, h) = decode_cell(r, c, ltrb);
                 let sc = change(padded_size(w, h) / target_sz);
                 let rc = change(target_ratio / (w / h));
@@ -50,18 +62,17 @@ impl Scored {
                     0.0
                 } as f32;
                 let s = if s.is_finite() { s } else { 0.0 };
-                scored.score[[r, c]] = s;
-                let m = out.cls[[1, r, c]] - out.cls[[0, r, c]];
-                scored.margin[[r, c]] = if m.is_finite() { m } else { f32::NEG_INFINITY };
-                scored.penalty[[r, c]] = pen;
-                scored.windowed[[r, c]] = pen * s * (1.0 - wi) + hann[[r, c]] * wi;
-                scored.boxes[[0, r, c]] = bx as f32;
-                scored.boxes[[1, r, c]] = by as f32;
-                scored.boxes[[2, r, c]] = w as f32;
-                scored.boxes[[3, r, c]] = h as f32;
+                self.score[[r, c]] = s;
+                let m = cls[[1, r, c]] - cls[[0, r, c]];
+                self.margin[[r, c]] = if m.is_finite() { m } else { f32::NEG_INFINITY };
+                self.penalty[[r, c]] = pen;
+                self.windowed[[r, c]] = pen * s * (1.0 - wi) + hann[[r, c]] * wi;
+                self.boxes[[0, r, c]] = bx as f32;
+                self.boxes[[1, r, c]] = by as f32;
+                self.boxes[[2, r, c]] = w as f32;
+                self.boxes[[3, r, c]] = h as f32;
             }
         }
-        scored
     }
 }
 

@@ -3,7 +3,8 @@
 
 use super::super::super::onnx::{Attr, Data, Node};
 use super::super::{
-    Act, BinOp, ConvKind, ConvShape, Filter, GraphError, Op, Slot, Value, kernels, numel,
+    Act, BinOp, ConvKind, ConvShape, Filter, GraphError, MAX_TRANSPOSE_RANK, Op, Slot, Value,
+    kernels, numel,
 };
 use super::{Planner, f32_data};
 
@@ -336,6 +337,7 @@ impl<'g> Planner<'g> {
         };
         let mut seen = vec![false; rank];
         if perm.len() != rank
+            || rank > MAX_TRANSPOSE_RANK
             || perm
                 .iter()
                 .any(|&d| d >= rank || std::mem::replace(&mut seen[d], true))
@@ -345,10 +347,14 @@ impl<'g> Planner<'g> {
                 format!("perm {perm:?} of rank {rank}"),
             ));
         }
-        let shape = perm.iter().map(|&d| x.shape[d]).collect();
+        let mut in_strides = vec![1; rank];
+        for i in (0..rank.saturating_sub(1)).rev() {
+            in_strides[i] = in_strides[i + 1] * x.shape[i + 1];
+        }
+        let shape: Vec<usize> = perm.iter().map(|&d| x.shape[d]).collect();
         let op = Op::Transpose {
-            shape: x.shape.clone(),
-            perm,
+            shape: shape.clone(),
+            strides: perm.iter().map(|&d| in_strides[d]).collect(),
         };
         self.push(node, op, vec![x.slot], shape)
     }
