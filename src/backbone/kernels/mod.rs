@@ -194,22 +194,67 @@ fn narrow(wide: &[f32], pw: usize, ow: usize, act: Act, out: &mut [f32]) {
     }
 }
 
-/// `y (m × n) = a (m × k) · b (k × n)`, all row-major and contiguous: each row of `y` summed
-/// over `k` in order from 0, a row of `b` at a time (the inner loop runs along contiguous rows and
-/// vectorises; nothing is allocated).
+/// Depth of one block of [`matmul`]'s sums (`matrixmultiply`'s `S_KC` for `f32`).
+const MATMUL_KC: usize = 256;
+/// Output columns [`matmul`] sums together, on the stack.
+const MATMUL_TILE: usize = 64;
+
+/// `y (m × n) = a (m × k) · b (k × n)`, all row-major and contiguous, summed as the f32 kernels
+/// of `matrixmultiply` sum (so the networks' outputs are the same bits as with it, without its
+/// packing buffers, which it allocates on every call): each value is a chain of multiply-adds
+/// over `k` in order from 0, fused where the CPU has FMA (AVX2 + FMA or AVX-512F, as its kernels
+/// choose), restarted every [`MATMUL_KC`] terms and the blocks' sums added in order.
 pub fn matmul(a: &[f32], b: &[f32], y: &mut [f32], m: usize, k: usize, n: usize) {
-    if k == 0 {
-        y[..m * n].fill(0.0);
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f")
+        || (std::arch::is_x86_feature_detected!("fma")
+            && std::arch::is_x86_feature_detected!("avx2"))
+    {
+        // SAFETY: the CPU has FMA (every AVX-512F CPU has it too).
+        unsafe { matmul_fused(a, b, y, m, k, n) };
         return;
     }
-    for (yi, ai) in y[..m * n]
-        .chunks_exact_mut(n.max(1))
-        .zip(a.chunks_exact(k.max(1)))
-    {
-        yi.fill(0.0);
-        for (&aik, bk) in ai.iter().zip(b.chunks_exact(n.max(1))) {
-            for (o, &v) in yi.iter_mut().zip(bk) {
-                *o += aik * v;
+    matmul_by(a, b, y, (m, k, n), |acc, x, w| acc + x * w);
+}
+
+/// [`matmul`] with fused multiply-adds.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+unsafe fn matmul_fused(a: &[f32], b: &[f32], y: &mut [f32], m: usize, k: usize, n: usize) {
+    matmul_by(a, b, y, (m, k, n), |acc, x, w| x.mul_add(w, acc));
+}
+
+/// [`matmul`]'s loops with the multiply-add `madd(acc, a, b)`.
+#[inline(always)]
+fn matmul_by(
+    a: &[f32],
+    b: &[f32],
+    y: &mut [f32],
+    (m, k, n): (usize, usize, usize),
+    madd: impl Fn(f32, f32, f32) -> f32,
+) {
+    let y = &mut y[..m * n];
+    if k == 0 || n == 0 {
+        y.fill(0.0);
+        return;
+    }
+    for (yi, ai) in y.chunks_exact_mut(n).zip(a.chunks_exact(k)) {
+        for j0 in (0..n).step_by(MATMUL_TILE) {
+            let w = MATMUL_TILE.min(n - j0);
+            let out = &mut yi[j0..j0 + w];
+            for k0 in (0..k).step_by(MATMUL_KC) {
+                let mut acc = [0.0f32; MATMUL_TILE];
+                for (kk, &aik) in ai.iter().enumerate().take((k0 + MATMUL_KC).min(k)).skip(k0) {
+                    let bk = &b[kk * n + j0..][..w];
+                    for (s, &v) in acc[..w].iter_mut().zip(bk) {
+                        *s = madd(*s, aik, v);
+                    }
+                }
+                if k0 == 0 {
+                    out.copy_from_slice(&acc[..w]);
+                } else {
+                    out.iter_mut().zip(&acc[..w]).for_each(|(o, &v)| *o += v);
+                }
             }
         }
     }

@@ -1,5 +1,5 @@
 //! Pointwise (1×1) convolution as a matrix product: the x86-64 panel kernels when they apply,
-//! else the plain [`matmul`], and the weight packing the panel kernels read.
+//! else [`matmul`], and the weight packing the panel kernels read.
 
 use std::ops::Range;
 
@@ -20,7 +20,7 @@ fn bias_act(y: &mut [f32], plane: usize, bias: &[f32], act: Act) {
 /// (all but sigmoid and exp) the activation applied in registers before the one store, and in
 /// its AVX-512 form (the same operations per value, twice the columns per instruction) when the
 /// CPU has AVX-512F and `hw` is a multiple of 32; else through [`matmul`], which sums in
-/// another order (no fused multiply-add), so results depend on the CPU having AVX2.
+/// another order, so results depend on the CPU having AVX2.
 pub fn pointwise(x: &[f32], g: &ConvShape, f: &Filter, channels: Range<usize>, y: &mut [f32]) {
     let hw = g.h * g.w;
     #[cfg(target_arch = "x86_64")]

@@ -234,3 +234,34 @@ fn global_average_takes_the_mean_of_each_plane() {
     global_average(&x, 4, &mut y);
     assert_eq!(y, [2.5, 25.0]);
 }
+
+#[test]
+fn matmul_gives_the_bits_of_matrixmultiply() {
+    // Shapes of the networks' products (1×1 channel attention, the head's correlation), a depth
+    // beyond one block of the sums, and ragged tiles.
+    for (m, k, n) in [
+        (96, 24, 1),
+        (64, 48, 256),
+        (5, 600, 70),
+        (1, 1, 1),
+        (3, 257, 65),
+    ] {
+        let a: Vec<f32> = (0..m * k)
+            .map(|i| ((i * 37 % 101) as f32 - 50.0) / 7.0)
+            .collect();
+        let b: Vec<f32> = (0..k * n)
+            .map(|i| ((i * 53 % 97) as f32 - 48.0) / 11.0)
+            .collect();
+        let mut y = vec![f32::NAN; m * n];
+        matmul(&a, &b, &mut y, m, k, n);
+        let av = ndarray::ArrayView2::from_shape((m, k), &a).unwrap();
+        let bv = ndarray::ArrayView2::from_shape((k, n), &b).unwrap();
+        let mut want = ndarray::Array2::<f32>::zeros((m, n));
+        ndarray::linalg::general_mat_mul(1.0, &av, &bv, 0.0, &mut want);
+        let same = y
+            .iter()
+            .zip(want.iter())
+            .all(|(p, q)| p.to_bits() == q.to_bits());
+        assert!(same, "({m}, {k}, {n}) differs from matrixmultiply");
+    }
+}
