@@ -56,7 +56,7 @@ fn regions(dir: &std::path::Path, passes: bool, lanes: usize, threads: usize) ->
     params.lanes = lanes;
     params.scale.passes = passes;
     params.rotation.scoring = AngleScoring::Head;
-    params.rotation.min_elongation = 1.0;
+    params.rotation.common.min_elongation = 1.0;
     let mut cfg = SynthConfig::rotating();
     cfg.frames = 12;
     let seq = generate(&cfg);

@@ -243,3 +243,24 @@ fn rotation_penalty_holds_the_angle_back() {
         "penalty 1e-6 still turned {held}° of {truth}°"
     );
 }
+
+#[test]
+fn r_holds_the_angle_of_a_target_less_elongated_than_min_elongation() {
+    let seq = sequence(&SynthConfig::rotating());
+    let (start, frames) = (seq[0].1, &seq[1..40]);
+    let e0 = rotrack::tracking::consistency::elongation(start.w, start.h);
+    let angles = |min_elongation: f64| -> Vec<f64> {
+        let mut params = Params::preset("siamfc-dsr").unwrap();
+        if let Params::Siamfc(p) = &mut params {
+            p.rotation.common.min_elongation = min_elongation;
+        }
+        let mut tracker = build_with(&params, Box::new(GreyHog { cell: 4 })).unwrap();
+        tracker.initialize(&seq[0].0, start).unwrap();
+        frames
+            .iter()
+            .map(|(f, _)| tracker.update(f).unwrap().region.angle)
+            .collect()
+    };
+    assert!(angles(e0 * 1.01).iter().all(|&a| a == start.angle));
+    assert!(angles(e0 * 0.99).iter().any(|&a| a != start.angle));
+}

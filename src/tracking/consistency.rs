@@ -79,6 +79,22 @@ pub struct RotationParams {
     pub sigma: f64,
     /// Weight of the new angle, 0..=1: `angle = w·winner + (1−w)·previous` (authors' code: 0.3).
     pub damping: f64,
+    /// R holds the initial angle (and runs no rotated template) when the initial region's longer
+    /// side is less than this many times its shorter one: a near-square or round target's angle
+    /// is undefined. 1 = always turn (the paper), ≥ 1.
+    pub min_elongation: f64,
+}
+
+impl RotationParams {
+    /// Whether R turns a target whose initial region is `w × h`.
+    pub fn turns(&self, w: f64, h: f64) -> bool {
+        self.enabled && elongation(w, h) >= self.min_elongation
+    }
+}
+
+/// A box's longer side over its shorter one (∞ for a degenerate box).
+pub fn elongation(w: f64, h: f64) -> f64 {
+    w.max(h) / w.min(h).max(f64::MIN_POSITIVE)
 }
 
 impl Default for RotationParams {
@@ -91,6 +107,7 @@ impl Default for RotationParams {
             candidates: 3,
             sigma: 1.27,
             damping: 0.3,
+            min_elongation: 1.0,
         }
     }
 }

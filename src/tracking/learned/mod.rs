@@ -36,7 +36,7 @@ use target::Target;
 use crate::backbone::network::{CHANNELS, EXEMPLAR, Networks, SCORE_CELLS, TEMPLATE_CELLS};
 use crate::geometry::{Point, RotatedRect, wrap_angle};
 use crate::imaging::{Planar, channel_mean};
-use crate::tracking::consistency::{Displacement, search_centre};
+use crate::tracking::consistency::{Displacement, elongation, search_centre};
 use crate::tracking::sampling::{check_frame, clamp_to_frame};
 use crate::tracking::{Estimate, TrackError, Tracker};
 
@@ -372,7 +372,7 @@ impl Tracker for NanoTracker {
             h: region.h,
             angle: region.angle,
             initial_angle: region.angle,
-            elongation: region.w.max(region.h) / region.w.min(region.h).max(f64::MIN_POSITIVE),
+            elongation: elongation(region.w, region.h),
             angle_evidence: vec![0.0; bank.len()],
             bank,
             bank_angles,

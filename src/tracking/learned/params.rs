@@ -92,10 +92,6 @@ pub struct LearnedRotationParams {
     /// [`AngleScoring::Features`]: `feature_margin` only holds back turns away from the initial
     /// angle; a turn back towards it needs no margin.
     pub free_return: bool,
-    /// R holds the angle (and runs no rotated template) when the initial region's longer side is
-    /// less than this many times its shorter one (1 = always turn): a near-square or round
-    /// target's angle is undefined.
-    pub min_elongation: f64,
 }
 
 impl Default for LearnedRotationParams {
@@ -109,6 +105,7 @@ impl Default for LearnedRotationParams {
                 candidates: 1,
                 sigma: 1.27,
                 damping: 0.3,
+                min_elongation: 1.0,
             },
             penalty: 0.5,
             evidence_decay: 0.0,
@@ -118,7 +115,6 @@ impl Default for LearnedRotationParams {
             feature_margin: 0.0,
             feature_focus: 0.0,
             free_return: false,
-            min_elongation: 1.0,
         }
     }
 }
@@ -220,6 +216,7 @@ pub fn preset(name: &str) -> Option<LearnedParams> {
         common: RotationParams {
             enabled: true,
             sigma: 0.0,
+            min_elongation: 1.25,
             ..plain.rotation.common
         },
         min_score: 0.9,
@@ -229,7 +226,6 @@ pub fn preset(name: &str) -> Option<LearnedParams> {
         feature_margin: 0.06,
         feature_focus: 1.0,
         free_return: true,
-        min_elongation: 1.25,
         ..plain.rotation
     };
     let learned = LearnedParams {

@@ -114,7 +114,7 @@ impl HeadPlan {
     /// classification branch per angle, with the box branch unless it borrows the upright one's.
     pub fn new(p: &LearnedParams, t: &Target, a: &mut AngleBuffers) -> Self {
         let r = &p.rotation;
-        let turning = r.common.enabled && t.elongation >= r.min_elongation;
+        let turning = r.common.enabled && t.elongation >= r.common.min_elongation;
         // The nearest bank angles when the head ranks them, else the upright template alone.
         let n = if turning && r.scoring == AngleScoring::Head {
             r.common.per_frame

@@ -96,10 +96,10 @@ impl SiamTracker {
     }
 
     /// The exemplar bank's angles relative to the initial angle: every `step_deg` within
-    /// `±range_deg` (one angle without R).
-    fn bank_angles(&self) -> Vec<f64> {
+    /// `±range_deg` (one angle without R, or for a `target` R does not turn).
+    fn bank_angles(&self, target: &RotatedRect) -> Vec<f64> {
         let r = &self.params.rotation.common;
-        if !r.enabled || r.step_deg <= 0.0 {
+        if !r.turns(target.w, target.h) || r.step_deg <= 0.0 {
             return vec![0.0];
         }
         let range = r.range_deg.clamp(0.0, 180.0);
@@ -201,7 +201,7 @@ impl Tracker for SiamTracker {
             return Err(TrackError::BadRegion(format!("{target:?}")));
         }
         let extractor = self.take_extractor()?;
-        let angles = self.bank_angles();
+        let angles = self.bank_angles(&target);
         let p = &self.params;
         let mut sampler = Sampler::new(extractor, target.w, target.h, &p.window);
         let (gh, gw) = (sampler.gh, sampler.gw);
