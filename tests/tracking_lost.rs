@@ -88,3 +88,48 @@ fn cfnet_an_absent_target_is_lost_and_the_wide_search_finds_it_again() {
     // target while tracking is about 0.7).
     lost_and_found("cfnet-dsr", "0.4");
 }
+
+/// Tracks a target that vanishes for five frames and comes back 400 px away, beyond the doubled
+/// window too, and stays there; returns the mean IoU of the last four of twelve frames after the
+/// return, for `preset` with `lost.threshold` set to `threshold`.
+fn far_return(preset: &str, threshold: &str) -> f64 {
+    let here = SynthConfig {
+        width: 960,
+        height: 240,
+        target_w: 48.0,
+        target_h: 36.0,
+        amplitude_x: 0.0,
+        amplitude_y: 0.0,
+        ..SynthConfig::default()
+    };
+    let there = SynthConfig {
+        velocity_x: 20.0,
+        ..here.clone()
+    };
+    let (a, b) = (generate(&here), generate(&there));
+    let mut p = Params::preset(preset).unwrap();
+    p.set("lost.threshold", threshold).unwrap();
+    let mut t = build(&p).unwrap();
+    t.initialize(&a.frame(0), a.truth(0)).unwrap();
+    for _ in 0..5 {
+        t.update(a.background()).unwrap();
+    }
+    let (frame, truth) = (b.frame(20), b.truth(20));
+    let ious: Vec<f64> = (0..12)
+        .map(|_| iou(&t.update(&frame).unwrap().region, &truth))
+        .collect();
+    eprintln!("{preset}: IoU after the far return {ious:.2?}");
+    ious[8..].iter().sum::<f64>() / 4.0
+}
+
+#[test]
+fn siamfc_the_whole_frame_scan_finds_a_target_far_from_where_it_vanished() {
+    let found = far_return("default", "0.2");
+    assert!(found >= 0.5, "default: IoU {found:.3}");
+}
+
+#[test]
+fn cfnet_the_whole_frame_scan_finds_a_target_far_from_where_it_vanished() {
+    let found = far_return("cfnet-dsr", "0.4");
+    assert!(found >= 0.5, "cfnet-dsr: IoU {found:.3}");
+}

@@ -1,16 +1,17 @@
 //! Re-detection while the target is lost: the template (SiamFC: the exemplar of the current angle,
 //! by normalised cross-correlation; CFNet: the frozen correlation filter) is correlated over a
 //! search window `lost.search` times wider per side than the normal one, with the same cells and no
-//! cosine window. It moves the estimate only when its peak beats the normal estimate's own value in
-//! the same map by `lost.margin` (SiamFC: in normalised correlation; CFNet: as a fraction of the
-//! estimate's response).
+//! cosine window around the target and, when that finds nothing, over the next window of a scan
+//! that covers the whole frame in turn (at most two windows' cost per lost frame). It moves the
+//! estimate only when its peak beats the normal estimate by `lost.margin` (SiamFC: in normalised
+//! correlation; CFNet: as a fraction of the estimate's response).
 
 use ndarray::Array3;
 
 use super::ncc::{CrossSpectra, Ncc};
 use super::sampling::Sampler;
 use crate::features::ensure_shape;
-use crate::fourier::{C32, CorrelationFilter, add_product, find_peak, join_into, split_into};
+use crate::fourier::{C32, CorrelationFilter, Peak, add_product, find_peak, join_into, split_into};
 use crate::geometry::Point;
 use crate::imaging::Planar;
 
@@ -127,7 +128,7 @@ impl WideSearch {
     /// Searches the wide window at `centre` (window `angle`, target `scale`) with the loaded
     /// template. Returns the peak's frame position when it beats the map's value at `estimate` by
     /// more than `margin` (see the module doc).
-    pub fn search(
+    fn search(
         &mut self,
         frame: &Planar,
         centre: Point,
@@ -136,6 +137,61 @@ impl WideSearch {
         estimate: Point,
         margin: f64,
     ) -> Option<Point> {
+        let loaded = self.loaded?;
+        let peak = self.respond(frame, centre, angle, scale)?;
+        let (gh, gw) = (self.sampler.gh, self.sampler.gw);
+        // The normal estimate's cell in the wide map.
+        let (ey, ex) =
+            self.sampler
+                .from_frame(estimate.x - centre.x, estimate.y - centre.y, angle, scale);
+        let wrap = |v: f64, n: usize| (v.round() as i64).rem_euclid(n as i64) as usize;
+        let here = self.map[wrap(ey, gh) * gw + wrap(ex, gw)];
+        let needed = match loaded {
+            Loaded::Exemplar(_) => margin,
+            Loaded::Filter => margin * f64::from(here.abs()),
+        };
+        if f64::from(peak.value - here) <= needed {
+            return None;
+        }
+        Some(self.position(&peak, centre, angle, scale))
+    }
+
+    /// The search of the `lost_frames`-th frame lost in a row (from 1): the wide window around
+    /// the target, `window = (centre, angle, scale)`, against the estimate's value in the same
+    /// map; failing that, the next window of a whole-frame scan ([`scan_centre`]), whose peak must
+    /// beat the estimate's `confidence` by the margin (SiamFC: `confidence + margin` in normalised
+    /// correlation; CFNet: `confidence · (1 + margin)`). Returns the peak's frame position when
+    /// one does.
+    pub fn redetect(
+        &mut self,
+        frame: &Planar,
+        (centre, angle, scale): (Point, f64, f64),
+        (estimate, confidence): (Point, f64),
+        lost_frames: usize,
+        margin: f64,
+    ) -> Option<Point> {
+        if let Some(found) = self.search(frame, centre, angle, scale, estimate, margin) {
+            return Some(found);
+        }
+        let floor = match self.loaded? {
+            Loaded::Exemplar(_) => confidence + margin,
+            Loaded::Filter => confidence * (1.0 + margin),
+        };
+        let (_, h, w) = frame.dim();
+        let k = lost_frames.saturating_sub(1);
+        let at = scan_centre(w as f64, h as f64, self.extent(scale), k);
+        let peak = self.respond(frame, at, angle, scale)?;
+        (f64::from(peak.value) > floor).then(|| self.position(&peak, at, angle, scale))
+    }
+
+    /// The frame size `(w, h)` the wide window covers (window axes) at target `scale`.
+    fn extent(&self, scale: f64) -> (f64, f64) {
+        let k = self.sampler.cell_pixels() * scale;
+        (self.sampler.gw as f64 * k, self.sampler.gh as f64 * k)
+    }
+
+    /// The loaded template's response over the wide window at `centre`, into `map`, and its peak.
+    fn respond(&mut self, frame: &Planar, centre: Point, angle: f64, scale: f64) -> Option<Peak> {
         let loaded = self.loaded?;
         let (gh, gw) = (self.sampler.gh, self.sampler.gw);
         let sampled = self.sampler.features(frame, centre, angle, scale);
@@ -166,24 +222,28 @@ impl WideSearch {
                 self.sampler.fft().inverse(&mut self.resp, &mut self.map);
             }
         }
-        let peak = find_peak(&self.map, gh, gw);
-        // The normal estimate's cell in the wide map.
-        let (ey, ex) =
-            self.sampler
-                .from_frame(estimate.x - centre.x, estimate.y - centre.y, angle, scale);
-        let wrap = |v: f64, n: usize| (v.round() as i64).rem_euclid(n as i64) as usize;
-        let here = self.map[wrap(ey, gh) * gw + wrap(ex, gw)];
-        let needed = match loaded {
-            Loaded::Exemplar(_) => margin,
-            Loaded::Filter => margin * f64::from(here.abs()),
-        };
-        if f64::from(peak.value - here) <= needed {
-            return None;
-        }
+        Some(find_peak(&self.map, gh, gw))
+    }
+
+    /// Frame position of `peak` in the wide window at `centre`.
+    fn position(&self, peak: &Peak, centre: Point, angle: f64, scale: f64) -> Point {
+        let (gh, gw) = (self.sampler.gh, self.sampler.gw);
         let (dy, dx) = peak.shift(gh, gw);
         let (ox, oy) = self.sampler.to_frame(dy, dx, angle, scale);
-        Some(Point::new(centre.x + ox, centre.y + oy))
+        Point::new(centre.x + ox, centre.y + oy)
     }
+}
+
+/// The centre of the `k`-th window of a whole-frame scan with windows of `extent` (frame
+/// pixels): a grid of `ceil(side / extent)` windows per side, covering the `width × height`
+/// frame row by row, then again from the first.
+fn scan_centre(width: f64, height: f64, extent: (f64, f64), k: usize) -> Point {
+    let count = |side: f64, e: f64| (side / e.max(1.0)).ceil().max(1.0) as usize;
+    let (nx, ny) = (count(width, extent.0), count(height, extent.1));
+    let k = k % (nx * ny);
+    let (i, j) = (k / nx, k % nx);
+    let at = |idx: usize, n: usize, side: f64| (idx as f64 + 0.5) * side / n as f64;
+    Point::new(at(j, nx, width), at(i, ny, height))
 }
 
 /// Copies a `gh × gw` grid into the centre of a zeroed `wh × ww` grid (same centre cell).

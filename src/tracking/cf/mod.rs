@@ -57,8 +57,10 @@ struct State {
     rotations: Vec<f64>,
     scales: Vec<f64>,
     weights: Vec<f64>,
-    /// The wider search run while lost (`lost.threshold > 0` and `lost.search > 1`).
+    /// The wider search run while lost (`lost.threshold > 0` and `lost.search > 1`), and the
+    /// frames lost in a row.
     wide: Option<WideSearch>,
+    lost_frames: usize,
     /// Per rotation: the central scale's features of this frame (`scale.feature_pyramid`).
     central: Vec<Array3<f32>>,
     /// The unturned rotation's index, the source of turned lanes (`rotation.feature_turn`).
@@ -402,6 +404,7 @@ impl Tracker for CfTracker {
             rotations,
             scales,
             wide,
+            lost_frames: 0,
         });
         Ok(Estimate::initial(target))
     }
@@ -414,18 +417,14 @@ impl Tracker for CfTracker {
         let k = search(st, p, frame)?;
         let (measured, confidence) = locate(st, p, k)?;
         let lost = confidence < p.lost.threshold;
+        st.lost_frames = if lost { st.lost_frames + 1 } else { 0 };
         let measured = match (lost, &mut st.wide) {
             (true, Some(wide)) => {
                 wide.load_filter(&mut st.samples[0].sampler, &st.filter);
-                wide.search(
-                    frame,
-                    st.centre,
-                    st.angle,
-                    st.scale,
-                    measured,
-                    p.lost.margin,
-                )
-                .unwrap_or(measured)
+                let window = (st.centre, st.angle, st.scale);
+                let estimate = (measured, confidence);
+                wide.redetect(frame, window, estimate, st.lost_frames, p.lost.margin)
+                    .unwrap_or(measured)
             }
             _ => measured,
         };

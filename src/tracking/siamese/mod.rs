@@ -45,8 +45,10 @@ struct State {
     cross: CrossSpectra,
     /// The rotated exemplar bank.
     bank: Exemplars,
-    /// The wider search run while lost (`lost.threshold > 0` and `lost.search > 1`).
+    /// The wider search run while lost (`lost.threshold > 0` and `lost.search > 1`), and the
+    /// frames lost in a row.
     wide: Option<WideSearch>,
+    lost_frames: usize,
     /// Cosine window centred at shift 0, row-major.
     window: Vec<f32>,
     /// Per nearest angle: its scale-fused (or winning-scale) map.
@@ -235,6 +237,7 @@ impl Tracker for SiamTracker {
             colour_pending: None,
             bank,
             wide,
+            lost_frames: 0,
             window: centred_window(gh, gw),
             centre,
             look: centre,
@@ -273,8 +276,9 @@ impl Tracker for SiamTracker {
         // (the windowed, colour-merged map keeps a peak on an empty background).
         let confidence = st.windows[st.per_angle[t].0].similarity[t];
         let lost = confidence < p.lost.threshold;
+        st.lost_frames = if lost { st.lost_frames + 1 } else { 0 };
         let measured = if lost {
-            st.redetect(p, frame, measured)
+            st.redetect(p, frame, measured, confidence)
         } else {
             measured
         };
@@ -464,9 +468,16 @@ impl State {
         }
     }
 
-    /// While lost: the exemplar nearest the current angle searches a wider window; its peak
-    /// replaces `measured` when it beats the estimate by the margin.
-    fn redetect(&mut self, p: &SiamParams, frame: &Planar, measured: Point) -> Point {
+    /// While lost: the exemplar nearest the current angle searches a wider window (around the
+    /// target, or the next one of a whole-frame scan: [`WideSearch::redetect`]); its peak replaces
+    /// `measured` when it beats the estimate (of similarity `confidence`) by the margin.
+    fn redetect(
+        &mut self,
+        p: &SiamParams,
+        frame: &Planar,
+        measured: Point,
+        confidence: f64,
+    ) -> Point {
         let Some(wide) = &mut self.wide else {
             return measured;
         };
@@ -480,12 +491,12 @@ impl State {
         let mid = self.windows.len() / 2;
         let sampler = &mut self.windows[mid].sampler;
         wide.load(sampler, b, &self.bank.spectra[b], &self.bank.mask_grids[b]);
-        wide.search(
+        let window = (self.centre, self.base_angle, self.scale);
+        wide.redetect(
             frame,
-            self.centre,
-            self.base_angle,
-            self.scale,
-            measured,
+            window,
+            (measured, confidence),
+            self.lost_frames,
             p.lost.margin,
         )
         .unwrap_or(measured)
