@@ -3,17 +3,15 @@
 
 mod tracking_common;
 
-use rotrack::synth::{SynthConfig, generate};
+use rotrack::synth::{SynthConfig, SynthSequence, generate};
 use rotrack::tracking::{Params, build};
 use tracking_common::iou;
 
-/// Tracks a target that vanishes for six frames and comes back 120 px away (beyond the normal
-/// search window, within the doubled one). Returns the lost flags of the absent frames and the
-/// mean IoU of the four frames after the return, for `preset` with `lost.threshold` set to
-/// `threshold` and `lost.search` to `search`.
-fn vanish_and_return(preset: &str, threshold: &str, search: f64) -> (Vec<bool>, f64) {
+/// Two sequences on one `width × 240` background: a still 48 × 36 target at the centre, and the
+/// same target moving 20 px a frame from there (same seed, so the same background and texture).
+fn scene(width: usize) -> (SynthSequence, SynthSequence) {
     let here = SynthConfig {
-        width: 480,
+        width,
         height: 240,
         target_w: 48.0,
         target_h: 36.0,
@@ -21,7 +19,6 @@ fn vanish_and_return(preset: &str, threshold: &str, search: f64) -> (Vec<bool>, 
         amplitude_y: 0.0,
         ..SynthConfig::default()
     };
-    // Same seed, so the same background and target texture; the target moves 20 px a frame.
     let there = SynthConfig {
         velocity_x: 20.0,
         ..here.clone()
@@ -32,6 +29,15 @@ fn vanish_and_return(preset: &str, threshold: &str, search: f64) -> (Vec<bool>, 
         b.background(),
         "both sequences must share their background"
     );
+    (a, b)
+}
+
+/// Tracks a target that vanishes for six frames and comes back 120 px away (beyond the normal
+/// search window, within the doubled one). Returns the lost flags of the absent frames and the
+/// mean IoU of the four frames after the return, for `preset` with `lost.threshold` set to
+/// `threshold` and `lost.search` to `search`.
+fn vanish_and_return(preset: &str, threshold: &str, search: f64) -> (Vec<bool>, f64) {
+    let (a, b) = scene(480);
     let mut p = Params::preset(preset).unwrap();
     p.set("lost.threshold", threshold).unwrap();
     p.set("lost.search", &search.to_string()).unwrap();
@@ -93,20 +99,7 @@ fn cfnet_an_absent_target_is_lost_and_the_wide_search_finds_it_again() {
 /// window too, and stays there; returns the mean IoU of the last four of twelve frames after the
 /// return, for `preset` with `lost.threshold` set to `threshold`.
 fn far_return(preset: &str, threshold: &str) -> f64 {
-    let here = SynthConfig {
-        width: 960,
-        height: 240,
-        target_w: 48.0,
-        target_h: 36.0,
-        amplitude_x: 0.0,
-        amplitude_y: 0.0,
-        ..SynthConfig::default()
-    };
-    let there = SynthConfig {
-        velocity_x: 20.0,
-        ..here.clone()
-    };
-    let (a, b) = (generate(&here), generate(&there));
+    let (a, b) = scene(960);
     let mut p = Params::preset(preset).unwrap();
     p.set("lost.threshold", threshold).unwrap();
     let mut t = build(&p).unwrap();
