@@ -145,7 +145,7 @@ fn hand_crafted_presets_allocate_nothing_per_frame_and_threads_do_not_change_res
 #[ignore = "needs the NanoTrack v2 network files (ROTRACK_MODELS)"]
 fn learned_presets_allocate_nothing_per_frame_and_threads_do_not_change_results() {
     let dir = backbone_common::model_dir();
-    let presets: Vec<(&str, Params)> = LEARNED_PRESETS
+    let mut presets: Vec<(&str, Params)> = LEARNED_PRESETS
         .iter()
         .map(|&name| {
             let mut params = Params::preset(name).unwrap();
@@ -155,5 +155,12 @@ fn learned_presets_allocate_nothing_per_frame_and_threads_do_not_change_results(
             (name, params)
         })
         .collect();
+    // `nano-dsr` with R read by the turn probe instead of the template bank.
+    let mut probe = Params::preset("nano-dsr").unwrap();
+    if let Params::Nano(p) = &mut probe {
+        p.model_dir = Some(dir.clone());
+        p.rotation.scoring = rotrack::tracking::learned::AngleScoring::Probe;
+    }
+    presets.push(("probe", probe));
     check(&presets);
 }

@@ -1,5 +1,5 @@
 //! The learned tracker on the project's own synthetic sequences: `nano-dsr` follows a rotating
-//! target, angle included, and does better on it than plain `nano`.
+//! target, angle included (with either angle reading), and does better on it than plain `nano`.
 
 mod backbone_common;
 mod tracking_common;
@@ -7,13 +7,17 @@ mod tracking_common;
 use backbone_common::model_dir;
 use rotrack::synth::{SynthConfig, generate};
 use rotrack::tracking::Tracker;
-use rotrack::tracking::learned::NanoTracker;
 use rotrack::tracking::learned::params::preset;
+use rotrack::tracking::learned::{AngleScoring, LearnedParams, NanoTracker};
 use tracking_common::iou;
 
 /// Mean IoU (frames 1..) and mean absolute angle error (degrees) of `name` on `cfg`.
 fn run(name: &str, cfg: &SynthConfig) -> (f64, f64) {
-    let mut params = preset(name).expect("preset exists");
+    run_with(name, preset(name).expect("preset exists"), cfg)
+}
+
+/// [`run`] with the parameters `params`, reported as `name`.
+fn run_with(name: &str, mut params: LearnedParams, cfg: &SynthConfig) -> (f64, f64) {
     params.model_dir = Some(model_dir());
     let mut tracker = NanoTracker::new(params).expect("tracker builds");
     let seq = generate(cfg);
@@ -58,11 +62,25 @@ fn nano_dsr_follows_a_rotating_target() {
     );
 }
 
+#[test]
+#[ignore = "needs the NanoTrack v2 network files (ROTRACK_MODELS)"]
+fn nano_dsr_with_the_turn_probe_follows_a_rotating_target() {
+    let cfg = SynthConfig::rotating();
+    let mut params = preset("nano-dsr").expect("preset exists");
+    params.rotation.scoring = AngleScoring::Probe;
+    let (iou, angle) = run_with("nano-dsr, probe", params, &cfg);
+    assert!(iou >= BOUND_DSR, "mean IoU {iou:.3} < {BOUND_DSR}");
+    assert!(
+        angle <= BOUND_ANGLE_DEG,
+        "mean angle error {angle:.1}° > {BOUND_ANGLE_DEG}°"
+    );
+}
+
 /// Measured 0.854 (nano: 0.663) as the VOT toolkit counts overlap (`rotrack::eval::overlap`,
 /// 2026-12-21; the figures after this one are exact polygon IoU): 0.852 (nano: 0.670) with R scored on the backbone features (0.810 with head-scored R,
 /// rotrack's own inference on x86-64 and the presets' OpenCV constants; 0.793 with tract 0.23.10 before `rotation.shared_boxes`; 0.867 and 0.681 with
 /// `configv2.yaml`'s); the margin absorbs float and platform differences, not a weaker tracker.
 const BOUND_DSR: f64 = 0.70;
-/// Measured 6.2° (6.3° earlier) with feature-scored R (head-scored: 9.5°, 11.4° with tract before `rotation.shared_boxes`, 6.7° with `configv2.yaml`'s
+/// Measured 6.2° (6.3° earlier) with feature-scored R (0.871 mean IoU, 4.4° with the turn probe) (head-scored: 9.5°, 11.4° with tract before `rotation.shared_boxes`, 6.7° with `configv2.yaml`'s
 /// constants; nano, which never rotates: 41.3°).
 const BOUND_ANGLE_DEG: f64 = 20.0;

@@ -11,6 +11,7 @@ pub mod params;
 pub mod redetect;
 pub mod sampling;
 pub mod siamese;
+pub mod turn_probe;
 
 pub use params::{ParamError, Params};
 

@@ -8,6 +8,7 @@ use super::passes::Branch;
 use super::scoring::Scored;
 use crate::backbone::network::{BOXES, CHANNELS, CLASSES, HeadOutput, SCORE_CELLS, TEMPLATE_CELLS};
 use crate::tracking::consistency::AngleCandidates;
+use crate::tracking::turn_probe::TurnProbe;
 
 /// R's per-angle buffers: the head's maps of each angle in use and the candidate step.
 pub(super) struct AngleBuffers {
@@ -74,6 +75,8 @@ pub(super) struct Buffers {
     pub window: Array3<f32>,
     /// The bank's feature similarities at the estimate.
     pub similarity: Vec<f64>,
+    /// R's probe ([`AngleScoring::Probe`]).
+    pub probe: TurnProbe,
 }
 
 impl Buffers {
@@ -124,6 +127,7 @@ impl Buffers {
             },
             window: Array3::zeros((CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS)),
             similarity: Vec::with_capacity(bank),
+            probe: TurnProbe::new(r.probe),
         }
     }
 }

@@ -38,6 +38,7 @@ use crate::geometry::{Point, RotatedRect, wrap_angle};
 use crate::imaging::{Planar, channel_mean};
 use crate::tracking::consistency::{Displacement, elongation, search_centre};
 use crate::tracking::sampling::{check_frame, clamp_to_frame};
+use crate::tracking::turn_probe::TurnProbe;
 use crate::tracking::{Estimate, TrackError, Tracker};
 
 /// Pixels of the search crop per score-map cell (the backbone's total stride).
@@ -140,7 +141,7 @@ impl NanoTracker {
         let tp = Instant::now();
         let est = decode(p, &g, &scale, b, angle.win);
         update_target(t, frame, &est);
-        learn(p, t, &g, &heads, &angle, &est, b);
+        learn(p, t, frame, &g, &heads, &angle, &est, b);
         runner.times.post += tp.elapsed();
         let region = RotatedRect::new(t.centre.x, t.centre.y, t.w, t.h, t.angle);
         Ok(Estimate {
@@ -192,10 +193,13 @@ fn score_angles(p: &LearnedParams, hann: &Array2<f32>, g: &Geometry, a: &mut Ang
     }
 }
 
-/// R's turn and the template update, from the search features at the new position.
+/// R's turn and the template update, from the search features (or the frame) at the new
+/// position.
+#[allow(clippy::too_many_arguments)]
 fn learn(
     p: &LearnedParams,
     t: &mut Target,
+    frame: &Planar,
     g: &Geometry,
     heads: &HeadPlan,
     angle: &AnglePick,
@@ -208,7 +212,10 @@ fn learn(
         &b.window
     });
     if heads.turning {
-        let rel = turn_by(p, t, window, est, g, &b.angles, angle, &mut b.similarity);
+        let rel = match p.rotation.scoring {
+            AngleScoring::Probe => probe_turn(p, t, frame, est, &mut b.probe),
+            _ => turn_by(p, t, window, est, g, &b.angles, angle, &mut b.similarity),
+        };
         t.angle = wrap_angle(t.angle + p.rotation.common.damping * rel);
         for (i, &a) in b.angles.idx.iter().enumerate() {
             t.angle_evidence[a] = b.angles.evidence[i];
@@ -274,9 +281,26 @@ fn turn_by(
         (AngleScoring::Features, Some(w)) if est.score >= r.min_score => {
             feature_turn(t, w, (g.tw / STRIDE, g.th / STRIDE), r, similarity)
         }
-        (AngleScoring::Features, _) => 0.0,
+        (AngleScoring::Features | AngleScoring::Probe, _) => 0.0,
         (AngleScoring::Head, _) => t.bank_angles[a.idx[angle.win]],
     }
+}
+
+/// R's relative turn read by the turn probe at the new position ([`AngleScoring::Probe`]); 0
+/// under the confidence gate or without a reading.
+fn probe_turn(
+    p: &LearnedParams,
+    t: &Target,
+    frame: &Planar,
+    est: &Decoded,
+    probe: &mut TurnProbe,
+) -> f64 {
+    if est.score < p.rotation.min_score {
+        return 0.0;
+    }
+    probe
+        .read(frame, t.centre, t.w, t.h, t.angle)
+        .unwrap_or(0.0)
 }
 
 /// The learned template takes in `window`, the search features at the target's offset `at`.
@@ -287,10 +311,10 @@ fn learn_template(p: &LearnedParams, t: &mut Target, window: &Array3<f32>, at: (
 }
 
 /// The bank's relative angles: every `step_deg` within `±range_deg` (the upright one alone
-/// without R).
+/// without R or when the turn probe reads the angle).
 fn bank_angles(p: &LearnedParams) -> Vec<f64> {
     let r = &p.rotation.common;
-    if !r.enabled {
+    if !r.enabled || p.rotation.scoring == AngleScoring::Probe {
         return vec![0.0];
     }
     let half = if r.step_deg > 0.0 {
@@ -363,6 +387,11 @@ impl Tracker for NanoTracker {
             d.reset(centre);
             d
         });
+        if self.params.rotation.scoring == AngleScoring::Probe {
+            self.buffers
+                .probe
+                .learn(frame, centre, region.w, region.h, region.angle);
+        }
         let z = bank[bank_angles.iter().position(|a| a.abs() < 1e-9).unwrap_or(0)].clone();
         self.target = Some(Target {
             z_average: z.clone(),

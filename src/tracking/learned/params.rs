@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use crate::tracking::consistency::{DisplacementParams, RotationParams, ScaleParams};
+use crate::tracking::turn_probe::ProbeParams;
 
 /// Channel order of the network input (frames are RGB, see [`crate::imaging`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -52,9 +53,13 @@ pub enum AngleScoring {
     /// similarity of each bank template's backbone features with the search features sampled
     /// at the new position (no extra network pass).
     Features,
+    /// The upright template places the target; the angle is then read on hand-crafted features
+    /// of the frame at a few angles ([`crate::tracking::turn_probe`]); no bank.
+    Probe,
 }
 
-/// R of the learned tracker: a bank of rotated templates computed at initialisation.
+/// R of the learned tracker: a bank of rotated templates computed at initialisation, or the
+/// hand-crafted turn probe ([`AngleScoring::Probe`]).
 ///
 /// The search crop is rotated by the current angle estimate, so one backbone run serves every
 /// angle; the bank holds template features at the relative angles `k·step_deg` within
@@ -92,6 +97,8 @@ pub struct LearnedRotationParams {
     /// [`AngleScoring::Features`]: `feature_margin` only holds back turns away from the initial
     /// angle; a turn back towards it needs no margin.
     pub free_return: bool,
+    /// [`AngleScoring::Probe`]: the angles sampled and the window.
+    pub probe: ProbeParams,
 }
 
 impl Default for LearnedRotationParams {
@@ -115,6 +122,7 @@ impl Default for LearnedRotationParams {
             feature_margin: 0.0,
             feature_focus: 0.0,
             free_return: false,
+            probe: ProbeParams::default(),
         }
     }
 }
