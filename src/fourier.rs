@@ -378,6 +378,17 @@ impl Peak {
     }
 }
 
+/// The vertex of the parabola through three equally spaced samples `l`, `c`, `r`, as an offset
+/// from the middle one in samples, within ±0.5; 0 unless the parabola opens downwards.
+pub fn vertex_offset(l: f64, c: f64, r: f64) -> f64 {
+    let den = l - 2.0 * c + r;
+    if den < 0.0 {
+        (0.5 * (l - r) / den).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    }
+}
+
 /// Finds the maximum of a row-major `h × w` map (non-finite values are skipped) and refines it.
 pub fn find_peak(map: &[f32], h: usize, w: usize) -> Peak {
     let mut best = (0usize, f32::NEG_INFINITY);
@@ -391,22 +402,14 @@ pub fn find_peak(map: &[f32], h: usize, w: usize) -> Peak {
         .checked_div(w)
         .map_or((0, 0), |row| (row, best.0 % w));
     let at = |i: usize, j: usize| map.get(i * w + j).copied().unwrap_or(0.0) as f64;
-    let delta = |l: f64, c: f64, r: f64| {
-        let den = l - 2.0 * c + r;
-        if den < 0.0 {
-            (0.5 * (l - r) / den).clamp(-0.5, 0.5)
-        } else {
-            0.0
-        }
-    };
     let c = at(row, col);
     let dy = if h >= 3 {
-        delta(at((row + h - 1) % h, col), c, at((row + 1) % h, col))
+        vertex_offset(at((row + h - 1) % h, col), c, at((row + 1) % h, col))
     } else {
         0.0
     };
     let dx = if w >= 3 {
-        delta(at(row, (col + w - 1) % w), c, at(row, (col + 1) % w))
+        vertex_offset(at(row, (col + w - 1) % w), c, at(row, (col + 1) % w))
     } else {
         0.0
     };

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use super::params::WindowParams;
 use super::sampling::Sampler;
 use crate::features::{FeatureConfig, HandCrafted};
+use crate::fourier::vertex_offset;
 use crate::geometry::{Point, wrap_angle};
 use crate::imaging::Planar;
 
@@ -112,7 +113,13 @@ impl TurnProbe {
         if best == mid {
             return None;
         }
-        let offset = vertex(&self.similarity, best);
+        let v = &self.similarity;
+        // The ends keep their angle.
+        let offset = if best == 0 || best + 1 == v.len() {
+            0.0
+        } else {
+            vertex_offset(v[best - 1], v[best], v[best + 1])
+        };
         Some(wrap_angle((best as f64 - mid as f64 + offset) * step))
     }
 }
@@ -153,21 +160,6 @@ fn cosine(a: &Array3<f32>, b: &Array3<f32>, weights: &[f32]) -> f64 {
     let d = (aa * bb).sqrt();
     if d > 0.0 && d.is_finite() {
         ab / d
-    } else {
-        0.0
-    }
-}
-
-/// The vertex of the parabola through `v[i]` and its neighbours, as an offset from `i` (within
-/// half a sample; 0 at an end).
-fn vertex(v: &[f64], i: usize) -> f64 {
-    if i == 0 || i + 1 >= v.len() {
-        return 0.0;
-    }
-    let (l, c, r) = (v[i - 1], v[i], v[i + 1]);
-    let curve = l - 2.0 * c + r;
-    if curve < 0.0 {
-        (0.5 * (l - r) / curve).clamp(-0.5, 0.5)
     } else {
         0.0
     }

@@ -32,7 +32,7 @@ use super::redetect::WideSearch;
 use super::sampling::{Sampler, check_frame, clamp_to_frame, scale_factors};
 use super::{Estimate, TrackError, Tracker};
 use crate::features::FeatureExtractor;
-use crate::fourier::{find_peak, hann2};
+use crate::fourier::{find_peak, hann2, vertex_offset};
 use crate::geometry::{Point, RotatedRect, wrap_angle};
 use crate::imaging::Planar;
 use exemplars::Exemplars;
@@ -122,12 +122,11 @@ fn refine_angle(bank: &[f64], nearest: &[usize], per_angle: &[(usize, f64)], t: 
         return angle;
     }
     let (l, c, r) = (per_angle[t - 1].1, per_angle[t].1, per_angle[t + 1].1);
-    let den = l - 2.0 * c + r;
     // Not a maximum (or NaN): keep the bin's angle.
-    if den.partial_cmp(&0.0) != Some(std::cmp::Ordering::Less) {
+    let delta = vertex_offset(l, c, r);
+    if delta == 0.0 {
         return angle;
     }
-    let delta = (0.5 * (l - r) / den).clamp(-0.5, 0.5);
     let step = if delta >= 0.0 {
         wrap_angle(bank[nearest[t + 1]] - angle)
     } else {
