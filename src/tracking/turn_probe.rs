@@ -57,8 +57,14 @@ impl TurnProbe {
         }
     }
 
-    /// Learns the `w × h` target at `centre` and `angle` in `frame` (allocates its sampler).
+    /// Learns the `w × h` target at `centre` and `angle` in `frame` (allocates its sampler);
+    /// a degenerate size leaves nothing learned.
     pub fn learn(&mut self, frame: &Planar, centre: Point, w: f64, h: f64, angle: f64) {
+        self.sampler = None;
+        let finite = [centre.x, centre.y, w, h, angle].iter().all(|v| v.is_finite());
+        if !(finite && w > 0.0 && h > 0.0) {
+            return;
+        }
         let cfg = FeatureConfig {
             fhog: true,
             grey: false,
@@ -211,5 +217,7 @@ mod tests {
         probe.learn(&scene(0.0), centre, 48.0, 16.0, 0.0);
         assert_eq!(probe.read(&scene(0.1), centre, f64::NAN, 16.0, 0.0), None);
         assert_eq!(probe.read(&scene(0.1), centre, 0.0, 16.0, 0.0), None);
+        probe.learn(&scene(0.0), centre, f64::NAN, 16.0, 0.0);
+        assert_eq!(probe.read(&scene(0.1), centre, 48.0, 16.0, 0.0), None);
     }
 }
