@@ -57,7 +57,8 @@ def test_tracker_ini_entries_are_valid():
         entry = ini[name]
         assert IDENT.match(name), name
         assert entry.get("protocol") == "trax", name
-        assert re.fullmatch(r"rotrack serve --preset [a-z0-9-]+", entry.get("command", "")), entry.get("command")
+        command = entry.get("command", "")
+        assert re.fullmatch(r"rotrack serve --preset [a-z0-9-]+( --set [a-z_.]+=[a-z0-9_.]+)*", command), command
         assert entry.get("timeout") == "30", name
         for key in entry:
             assert key in ALLOWED_KEYS or key.startswith(ALLOWED_PREFIXES), "%s: unknown key %s" % (name, key)
