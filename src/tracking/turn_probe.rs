@@ -16,7 +16,7 @@ use crate::imaging::Planar;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct ProbeParams {
-    /// Angles on each side of the current one.
+    /// Angles on each side of the current one (at most 36).
     pub reach: usize,
     /// Spacing of the angles, degrees.
     pub step_deg: f64,
@@ -46,7 +46,13 @@ pub struct TurnProbe {
 }
 
 impl TurnProbe {
+    /// A probe with `params` (reach capped at 36 angles a side); it reads nothing until it has
+    /// learned a target.
     pub fn new(params: ProbeParams) -> Self {
+        let params = ProbeParams {
+            reach: params.reach.min(36),
+            ..params
+        };
         Self {
             similarity: Vec::with_capacity(2 * params.reach + 1),
             params,
