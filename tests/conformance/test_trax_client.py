@@ -412,7 +412,8 @@ def test_tracker_ini_command_runs(name, command, box_seq):
     argv = shlex.split(command)
     assert os.path.basename(argv[0]) == "rotrack", command
     env = {}
-    if argv[-1].startswith("nano"):
+    preset = argv[argv.index("--preset") + 1] if "--preset" in argv[:-1] else ""
+    if preset.startswith("nano"):
         models = os.environ.get("ROTRACK_MODELS") or os.path.join(
             os.environ.get("ROTRACK_SHARED", os.path.join(REPO, "..", "shared")), "models", "nanotrackv2")
         if not os.path.isdir(models):
