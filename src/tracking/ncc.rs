@@ -179,6 +179,40 @@ impl CrossSpectra {
     }
 }
 
+/// Cosine similarity of two feature maps of one shape (`channels × h × w`) with each of the
+/// `h·w` cells weighed by `weights` (row-major), summed in f64; 0 for other shapes or a zero
+/// norm.
+pub fn weighted_cosine<W: Copy + Into<f64>>(
+    a: &Array3<f32>,
+    b: &Array3<f32>,
+    weights: &[W],
+) -> f64 {
+    let (_, h, w) = a.dim();
+    if a.dim() != b.dim() || h * w != weights.len() || weights.is_empty() {
+        return 0.0;
+    }
+    let (a, b) = (a.as_standard_layout(), b.as_standard_layout());
+    let (Some(a), Some(b)) = (a.as_slice(), b.as_slice()) else {
+        return 0.0;
+    };
+    let n = weights.len();
+    let (mut ab, mut aa, mut bb) = (0.0f64, 0.0f64, 0.0f64);
+    for (ca, cb) in a.chunks_exact(n).zip(b.chunks_exact(n)) {
+        for ((&x, &y), &g) in ca.iter().zip(cb).zip(weights) {
+            let (x, y, g) = (x as f64, y as f64, g.into());
+            ab += g * x * y;
+            aa += g * x * x;
+            bb += g * y * y;
+        }
+    }
+    let d = (aa * bb).sqrt();
+    if d > 0.0 && d.is_finite() {
+        ab / d
+    } else {
+        0.0
+    }
+}
+
 /// Subtracts each channel's mean (over the whole grid, or under `mask` when given).
 pub fn centre_channels(feat: &mut Array3<f32>, mask: Option<&[f32]>) {
     for mut chan in feat.axis_iter_mut(Axis(0)) {
@@ -192,5 +226,23 @@ pub fn centre_channels(feat: &mut Array3<f32>, mask: Option<&[f32]>) {
             None => chan.mean().unwrap_or(0.0),
         };
         chan.mapv_inplace(|v| v - mean);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weighted_cosine_weighs_cells_and_refuses_other_shapes() {
+        let a = Array3::from_shape_vec((2, 1, 2), vec![1.0f32, 0.0, 0.0, 1.0]).unwrap();
+        let b = Array3::from_shape_vec((2, 1, 2), vec![1.0f32, 1.0, 0.0, 0.0]).unwrap();
+        assert!((weighted_cosine(&a, &a, &[1.0f32, 1.0]) - 1.0).abs() < 1e-12);
+        // Uniform: a·b = 1, |a| = |b| = √2. With the second cell unweighed, only the first counts.
+        assert!((weighted_cosine(&a, &b, &[1.0f64, 1.0]) - 0.5).abs() < 1e-12);
+        assert!((weighted_cosine(&a, &b, &[1.0f64, 0.0]) - 1.0).abs() < 1e-12);
+        assert_eq!(weighted_cosine(&a, &b, &[1.0f64]), 0.0);
+        assert_eq!(weighted_cosine(&a, &Array3::zeros((2, 1, 2)), &[1.0f64, 1.0]), 0.0);
+        assert_eq!(weighted_cosine(&a, &Array3::zeros((1, 1, 2)), &[1.0f64, 1.0]), 0.0);
     }
 }

@@ -5,6 +5,7 @@
 use ndarray::Array3;
 use serde::{Deserialize, Serialize};
 
+use super::ncc::weighted_cosine;
 use super::params::WindowParams;
 use super::sampling::Sampler;
 use crate::features::{FeatureConfig, HandCrafted};
@@ -67,7 +68,9 @@ impl TurnProbe {
     /// a degenerate size leaves nothing learned.
     pub fn learn(&mut self, frame: &Planar, centre: Point, w: f64, h: f64, angle: f64) {
         self.sampler = None;
-        let finite = [centre.x, centre.y, w, h, angle].iter().all(|v| v.is_finite());
+        let finite = [centre.x, centre.y, w, h, angle]
+            .iter()
+            .all(|v| v.is_finite());
         if !(finite && w > 0.0 && h > 0.0) {
             return;
         }
@@ -114,7 +117,8 @@ impl TurnProbe {
         self.similarity.clear();
         for k in -reach..=reach {
             let f = sampler.features(frame, centre, angle + k as f64 * step, scale);
-            self.similarity.push(cosine(f, &self.first, &self.weights));
+            self.similarity
+                .push(weighted_cosine(f, &self.first, &self.weights));
         }
         let mid = p.reach;
         let best = self
@@ -149,32 +153,6 @@ fn target_weights(s: &Sampler, w: f64, h: f64) -> Vec<f32> {
         }
     }
     weights
-}
-
-/// Weighted cosine similarity of two feature grids of one shape (0 otherwise).
-fn cosine(a: &Array3<f32>, b: &Array3<f32>, weights: &[f32]) -> f64 {
-    let (Some(a), Some(b)) = (a.as_slice(), b.as_slice()) else {
-        return 0.0;
-    };
-    let n = weights.len();
-    if n == 0 || a.len() != b.len() || a.len() % n != 0 {
-        return 0.0;
-    }
-    let (mut ab, mut aa, mut bb) = (0.0f64, 0.0f64, 0.0f64);
-    for (ca, cb) in a.chunks_exact(n).zip(b.chunks_exact(n)) {
-        for ((&x, &y), &w) in ca.iter().zip(cb).zip(weights) {
-            let (x, y, w) = (x as f64, y as f64, w as f64);
-            ab += w * x * y;
-            aa += w * x * x;
-            bb += w * y * y;
-        }
-    }
-    let d = (aa * bb).sqrt();
-    if d > 0.0 && d.is_finite() {
-        ab / d
-    } else {
-        0.0
-    }
 }
 
 #[cfg(test)]

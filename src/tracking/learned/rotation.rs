@@ -17,6 +17,7 @@ use crate::geometry::Point;
 use crate::imaging::warp::{self, Border, Warp};
 use crate::tracking::TrackError;
 use crate::tracking::consistency::{fuse_slices, gaussian_weights_into};
+use crate::tracking::ncc::weighted_cosine;
 
 /// The search features `x` sampled on the template's grid around `at` (the target's offset from
 /// the crop centre, in cells), into `window`; taps outside the map read 0, and all of it when
@@ -69,31 +70,8 @@ fn feature_similarity(
     focus: f64,
     sim: &mut Vec<f64>,
 ) {
-    let n = TEMPLATE_CELLS;
-    let ch = window.dim().0;
     let weight = focus_weights(size, focus);
-    let cosine = |z: &Array3<f32>| -> f64 {
-        if z.dim() != window.dim() || window.dim().1 != n || window.dim().2 != n {
-            return 0.0;
-        }
-        let (mut zw, mut zz, mut ww) = (0.0f64, 0.0f64, 0.0f64);
-        for c in 0..ch {
-            for (i, row) in weight.iter().enumerate() {
-                for (j, &g) in row.iter().enumerate() {
-                    let (a, b) = (z[[c, i, j]] as f64, window[[c, i, j]] as f64);
-                    zw += g * a * b;
-                    zz += g * a * a;
-                    ww += g * b * b;
-                }
-            }
-        }
-        let d = (zz * ww).sqrt();
-        if d > 0.0 && d.is_finite() {
-            zw / d
-        } else {
-            0.0
-        }
-    };
+    let cosine = |z: &Array3<f32>| weighted_cosine(z, window, weight.as_flattened());
     sim.clear();
     sim.extend(bank.iter().map(cosine));
 }
