@@ -204,9 +204,9 @@ impl Tracker for SiamTracker {
         let extractor = self.take_extractor()?;
         let angles = self.bank_angles(&target);
         let p = &self.params;
-        let mut sampler = Sampler::new(extractor, target.w, target.h, &p.window);
+        let sampler = Sampler::new(extractor, target.w, target.h, &p.window);
         let (gh, gw) = (sampler.gh, sampler.gw);
-        let bank = Exemplars::new(&mut sampler, frame, target, p.siamese.context, angles);
+        let bank = Exemplars::new(&sampler, frame, target, p.siamese.context, angles);
         let wide = (p.lost.threshold > 0.0)
             .then(|| WideSearch::new(&sampler, p.lost.search, 2 * p.window.max_cells))
             .flatten();
@@ -267,6 +267,7 @@ impl Tracker for SiamTracker {
             &mut st.nearest_scratch,
             &mut st.nearest,
         );
+        st.bank.build(&st.nearest);
         st.look = clamp_to_frame(search_centre(st.displacement.as_ref(), st.centre), frame);
         st.search(p, frame)?;
         st.score_angles(p);
@@ -487,6 +488,7 @@ impl State {
                 da.total_cmp(&wrap_angle(angles[*b] - self.angle).abs())
             })
             .unwrap_or(0);
+        self.bank.build(&[b]);
         let mid = self.windows.len() / 2;
         let sampler = &mut self.windows[mid].sampler;
         wide.load(sampler, b, &self.bank.spectra[b], &self.bank.mask_grids[b]);
