@@ -34,7 +34,7 @@ use scoring::{argmax, hanning, upright};
 use target::Target;
 
 use crate::backbone::network::{CHANNELS, EXEMPLAR, Networks, SCORE_CELLS, TEMPLATE_CELLS};
-use crate::geometry::{Point, RotatedRect, wrap_angle};
+use crate::geometry::{Point, RotatedRect};
 use crate::imaging::{Planar, channel_mean};
 use crate::tracking::consistency::{Displacement, elongation, search_centre};
 use crate::tracking::sampling::{check_frame, clamp_to_frame};
@@ -114,6 +114,7 @@ impl NanoTracker {
         let (p, hann, b) = (&self.params, &self.hann, &mut self.buffers);
         let runner = &mut self.runner;
         let look = clamp_to_frame(search_centre(t.displacement.as_ref(), t.centre), frame);
+        t.turn_ahead();
         let g = Geometry::of(p, t, look);
         let scales = ScalePlan::new(p);
         scales.sides(g.s_x, &mut b.sides);
@@ -216,7 +217,7 @@ fn learn(
             AngleScoring::Probe => probe_turn(p, t, frame, est, &mut b.probe),
             _ => turn_by(p, t, window, est, g, &b.angles, angle, &mut b.similarity),
         };
-        t.angle = wrap_angle(t.angle + p.rotation.common.damping * rel);
+        t.correct_turn(p.rotation.common.damping * rel, p.rotation.rate_gain);
         for (i, &a) in b.angles.idx.iter().enumerate() {
             t.angle_evidence[a] = b.angles.evidence[i];
         }
@@ -400,6 +401,7 @@ impl Tracker for NanoTracker {
             w: region.w,
             h: region.h,
             angle: region.angle,
+            turn_rate: 0.0,
             initial_angle: region.angle,
             elongation: elongation(region.w, region.h),
             angle_evidence: vec![0.0; bank.len()],

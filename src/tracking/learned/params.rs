@@ -99,6 +99,10 @@ pub struct LearnedRotationParams {
     pub free_return: bool,
     /// [`AngleScoring::Probe`]: the angles sampled and the window.
     pub probe: ProbeParams,
+    /// Turn-rate consistency: each frame the angle first turns by the target's turn rate, which
+    /// takes in this fraction of every correction R then makes (0 = no rate; the angle holds
+    /// until R reads a turn).
+    pub rate_gain: f64,
 }
 
 impl Default for LearnedRotationParams {
@@ -123,6 +127,7 @@ impl Default for LearnedRotationParams {
             feature_focus: 0.0,
             free_return: false,
             probe: ProbeParams::default(),
+            rate_gain: 0.0,
         }
     }
 }
@@ -234,6 +239,7 @@ pub fn preset(name: &str) -> Option<LearnedParams> {
         feature_margin: 0.06,
         feature_focus: 1.0,
         free_return: true,
+        rate_gain: 0.05,
         ..plain.rotation
     };
     let learned = LearnedParams {

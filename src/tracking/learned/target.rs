@@ -5,7 +5,7 @@ use ndarray::Array3;
 
 #[cfg(doc)]
 use super::params::{LearnedParams, LearnedRotationParams};
-use crate::geometry::Point;
+use crate::geometry::{Point, wrap_angle};
 use crate::tracking::consistency::Displacement;
 
 /// The tracker state after initialisation.
@@ -16,6 +16,8 @@ pub(super) struct Target {
     pub h: f64,
     /// Current angle (radians; stays 0 without R).
     pub angle: f64,
+    /// R's turn rate, radians a frame ([`LearnedRotationParams::rate_gain`]).
+    pub turn_rate: f64,
     /// The angle at initialisation (radians).
     pub initial_angle: f64,
     /// The initial region's longer side over its shorter one (the object's own elongation, which
@@ -39,6 +41,17 @@ pub(super) struct Target {
 }
 
 impl Target {
+    /// R's prediction: the angle turns by the turn rate.
+    pub fn turn_ahead(&mut self) {
+        self.angle = wrap_angle(self.angle + self.turn_rate);
+    }
+
+    /// R's correction of the predicted angle; the turn rate takes in `gain` of it.
+    pub fn correct_turn(&mut self, correction: f64, gain: f64) {
+        self.angle = wrap_angle(self.angle + correction);
+        self.turn_rate += gain * correction;
+    }
+
     /// The template the head runs with for bank entry `a` (the upright one is [`Target::z`]).
     pub fn template(&self, a: usize) -> &Array3<f32> {
         if self.bank_angles[a].abs() < 1e-9 {
@@ -81,6 +94,7 @@ mod tests {
             w: 10.0,
             h: 10.0,
             angle: 0.0,
+            turn_rate: 0.0,
             elongation: 1.0,
             initial_angle: 0.0,
             bank: vec![z0, rotated],
@@ -89,6 +103,30 @@ mod tests {
             fill: [0.0; 3],
             displacement: None,
         }
+    }
+
+    #[test]
+    fn the_turn_rate_takes_up_a_steady_turn() {
+        let dim = (2, TEMPLATE_CELLS, TEMPLATE_CELLS);
+        // The target turns 1° a frame; each frame R corrects 0.3 of what is left.
+        let lag_after = |gain: f64| {
+            let mut t = bank_target(Array3::zeros(dim), Array3::zeros(dim));
+            let rate = 1f64.to_radians();
+            for frame in 1..=300 {
+                t.turn_ahead();
+                let left = wrap_angle(frame as f64 * rate - t.angle);
+                t.correct_turn(0.3 * left, gain);
+            }
+            wrap_angle(300.0 * rate - t.angle).to_degrees()
+        };
+        // Without a rate the angle trails by (1 − 0.3) / 0.3 of a frame's turn.
+        assert!((lag_after(0.0) - 7.0 / 3.0).abs() < 1e-6, "{}", lag_after(0.0));
+        assert!(lag_after(0.05).abs() < 0.1, "{}", lag_after(0.05));
+        // Between readings the angle keeps turning at the rate.
+        let mut t = bank_target(Array3::zeros(dim), Array3::zeros(dim));
+        t.correct_turn(0.1, 0.5);
+        t.turn_ahead();
+        assert!((t.angle - 0.15).abs() < 1e-12 && (t.turn_rate - 0.05).abs() < 1e-12);
     }
 
     #[test]
