@@ -91,6 +91,7 @@ impl Exemplars {
         let Some(src) = self.source.as_mut() else {
             return;
         };
+        let mut fresh = false;
         for &k in indices {
             if k >= self.built.len() || self.built[k] {
                 continue;
@@ -99,8 +100,9 @@ impl Exemplars {
             let angle = src.angle - self.angles[k];
             src.exemplar_spectra(angle, &self.mask_grids[k], &mut self.spectra[k]);
             self.built[k] = true;
+            fresh = true;
         }
-        if self.built.iter().all(|&b| b) {
+        if fresh && self.built.iter().all(|&b| b) {
             self.source = None;
         }
     }
