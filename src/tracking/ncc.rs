@@ -242,7 +242,13 @@ mod tests {
         assert!((weighted_cosine(&a, &b, &[1.0f64, 1.0]) - 0.5).abs() < 1e-12);
         assert!((weighted_cosine(&a, &b, &[1.0f64, 0.0]) - 1.0).abs() < 1e-12);
         assert_eq!(weighted_cosine(&a, &b, &[1.0f64]), 0.0);
-        assert_eq!(weighted_cosine(&a, &Array3::zeros((2, 1, 2)), &[1.0f64, 1.0]), 0.0);
-        assert_eq!(weighted_cosine(&a, &Array3::zeros((1, 1, 2)), &[1.0f64, 1.0]), 0.0);
+        assert_eq!(
+            weighted_cosine(&a, &Array3::zeros((2, 1, 2)), &[1.0f64, 1.0]),
+            0.0
+        );
+        assert_eq!(
+            weighted_cosine(&a, &Array3::zeros((1, 1, 2)), &[1.0f64, 1.0]),
+            0.0
+        );
     }
 }

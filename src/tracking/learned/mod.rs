@@ -402,6 +402,7 @@ impl Tracker for NanoTracker {
             h: region.h,
             angle: region.angle,
             turn_rate: 0.0,
+            gate: rotation::TurnGate::default(),
             initial_angle: region.angle,
             elongation: elongation(region.w, region.h),
             angle_evidence: vec![0.0; bank.len()],

@@ -103,6 +103,12 @@ pub struct LearnedRotationParams {
     /// takes in this fraction of every correction R then makes (0 = no rate; the angle holds
     /// until R reads a turn).
     pub rate_gain: f64,
+    /// [`AngleScoring::Features`]: after a turn that beat `feature_margin`, R reads the angle for
+    /// this many frames without the margin, refined between bank angles (0 = always the margin).
+    pub hold_frames: usize,
+    /// [`AngleScoring::Features`]: a turn away from the initial angle needs the turned template's
+    /// similarity to reach this fraction of the upright one's at R's first reading (0 = any).
+    pub min_likeness: f64,
 }
 
 impl Default for LearnedRotationParams {
@@ -128,6 +134,8 @@ impl Default for LearnedRotationParams {
             free_return: false,
             probe: ProbeParams::default(),
             rate_gain: 0.0,
+            hold_frames: 0,
+            min_likeness: 0.0,
         }
     }
 }
@@ -224,7 +232,8 @@ pub fn preset(name: &str) -> Option<LearnedParams> {
         },
         passes: false,
     };
-    // R scored on the features, gated by confidence.
+    // R scored on the features, gated by confidence and likeness, free for a while after a
+    // clear turn.
     let r = LearnedRotationParams {
         common: RotationParams {
             enabled: true,
@@ -240,6 +249,8 @@ pub fn preset(name: &str) -> Option<LearnedParams> {
         feature_focus: 1.0,
         free_return: true,
         rate_gain: 0.05,
+        hold_frames: 10,
+        min_likeness: 0.5,
         ..plain.rotation
     };
     let learned = LearnedParams {

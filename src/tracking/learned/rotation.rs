@@ -99,15 +99,56 @@ pub(super) fn feature_turn(
     let (now, a0) = (t.angle, t.initial_angle);
     let off = |a: f64| crate::geometry::wrap_angle(a - a0).abs();
     let away = |rel: f64| !r.free_return || off(now + rel) > off(now);
-    let (margin, decay) = (r.feature_margin, r.evidence_decay);
-    evidence_turn(
-        sim,
-        &t.bank_angles,
-        &mut t.angle_evidence,
-        margin,
-        decay,
-        away,
-    )
+    t.gate
+        .turn(sim, &t.bank_angles, &mut t.angle_evidence, r, away)
+}
+
+/// The feature-scored R's gates, kept from frame to frame: the upright template's similarity at
+/// R's first reading (what a turned template must come near, [`LearnedRotationParams::min_likeness`])
+/// and the frames left in which R reads without its margin after a turn that beat it
+/// ([`LearnedRotationParams::hold_frames`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct TurnGate {
+    reference: Option<f64>,
+    free_frames: usize,
+}
+
+impl TurnGate {
+    /// The turn read from the bank's similarities `sim` (see [`evidence_turn`]): held at 0 when
+    /// it turns away from the initial angle with a template less like the target than the first
+    /// reading's; while free, read without the margin and refined to the vertex of the parabola
+    /// through the winner's similarity and its neighbours'.
+    fn turn(
+        &mut self,
+        sim: &[f64],
+        angles: &[f64],
+        evidence: &mut [f64],
+        r: &LearnedRotationParams,
+        away: impl Fn(f64) -> bool,
+    ) -> f64 {
+        let free = self.free_frames > 0;
+        self.free_frames = self.free_frames.saturating_sub(1);
+        let margin = if free { 0.0 } else { r.feature_margin };
+        let rel = evidence_turn(sim, angles, evidence, margin, r.evidence_decay, &away);
+        let up = angles.iter().position(|a| a.abs() < 1e-9);
+        let reference = *self.reference.get_or_insert(up.map_or(0.0, |u| sim[u]));
+        let Some(k) = angles.iter().position(|&a| (a - rel).abs() < 1e-9) else {
+            return rel;
+        };
+        if away(rel) && sim[k] < r.min_likeness * reference {
+            return 0.0;
+        }
+        if rel.abs() > 1e-9 && away(rel) && evidence[k] > r.feature_margin {
+            self.free_frames = r.hold_frames;
+        }
+        match (k.checked_sub(1), sim.get(k + 1)) {
+            (Some(l), Some(&right)) if free => {
+                let step = angles[k + 1] - angles[k];
+                rel + step * crate::fourier::vertex_offset(sim[l], sim[k], right)
+            }
+            _ => rel,
+        }
+    }
 }
 
 /// R's turn from the bank's similarities `sim` (upright entry: relative angle 0): each rotated
@@ -119,7 +160,7 @@ fn evidence_turn(
     evidence: &mut [f64],
     margin: f64,
     decay: f64,
-    away: impl Fn(f64) -> bool,
+    away: &impl Fn(f64) -> bool,
 ) -> f64 {
     let Some(up) = angles.iter().position(|a| a.abs() < 1e-9) else {
         return 0.0;
@@ -323,6 +364,35 @@ mod tests {
     }
 
     #[test]
+    fn the_gate_frees_r_after_a_clear_turn_and_holds_unlike_templates() {
+        let a = 10f64.to_radians();
+        let angles = [-a, 0.0, a];
+        let r = LearnedRotationParams {
+            feature_margin: 0.05,
+            hold_frames: 2,
+            min_likeness: 0.5,
+            ..LearnedRotationParams::default()
+        };
+        let mut gate = TurnGate::default();
+        let mut ev = [0.0; 3];
+        let mut turn = |sim: [f64; 3]| gate.turn(&sim, &angles, &mut ev, &r, |_| true);
+        // The first reading sets the reference (0.9); no lead, no turn.
+        assert_eq!(turn([0.5, 0.9, 0.5]), 0.0);
+        // A lead of 0.1 beats the margin: a whole step, and R is free for two frames.
+        assert_eq!(turn([0.5, 0.6, 0.7]), a);
+        // Free: no margin, and the upright winner refined towards +a by a third of a step.
+        let refined = turn([0.60, 0.70, 0.68]);
+        assert!((refined - a / 3.0).abs() < 1e-12, "{refined}");
+        // Still free: a lead of 0.02 turns (no neighbour beyond +a to refine with).
+        assert_eq!(turn([0.5, 0.6, 0.62]), a);
+        // The two frames are over: the same lead is under the margin again.
+        assert_eq!(turn([0.5, 0.6, 0.62]), 0.0);
+        // A clear lead from a template less than half as like the target as at first holds.
+        assert_eq!(turn([0.2, 0.3, 0.4]), 0.0);
+        assert_eq!(turn([0.2, 0.6, 0.7]), a);
+    }
+
+    #[test]
     fn evidence_turn_needs_a_lead_beyond_the_margin_unless_turning_back() {
         let angles = [-0.2, 0.0, 0.2];
         let away = |_: f64| true;
@@ -351,9 +421,9 @@ mod tests {
             let mut ev = [0.0; 3];
             for (sim, &want) in frames.iter().zip(expected) {
                 let turn = if free {
-                    evidence_turn(sim, &angles, &mut ev, 0.05, decay, back)
+                    evidence_turn(sim, &angles, &mut ev, 0.05, decay, &back)
                 } else {
-                    evidence_turn(sim, &angles, &mut ev, 0.05, decay, away)
+                    evidence_turn(sim, &angles, &mut ev, 0.05, decay, &away)
                 };
                 assert_eq!(turn, want, "{frames:?}, memory {decay}");
                 assert_eq!(ev[1], 0.0);

@@ -5,6 +5,7 @@ use ndarray::Array3;
 
 #[cfg(doc)]
 use super::params::{LearnedParams, LearnedRotationParams};
+use super::rotation::TurnGate;
 use crate::geometry::{Point, wrap_angle};
 use crate::tracking::consistency::Displacement;
 
@@ -18,6 +19,8 @@ pub(super) struct Target {
     pub angle: f64,
     /// R's turn rate, radians a frame ([`LearnedRotationParams::rate_gain`]).
     pub turn_rate: f64,
+    /// The feature-scored R's gates.
+    pub gate: TurnGate,
     /// The angle at initialisation (radians).
     pub initial_angle: f64,
     /// The initial region's longer side over its shorter one (the object's own elongation, which
@@ -95,6 +98,7 @@ mod tests {
             h: 10.0,
             angle: 0.0,
             turn_rate: 0.0,
+            gate: TurnGate::default(),
             elongation: 1.0,
             initial_angle: 0.0,
             bank: vec![z0, rotated],
@@ -120,7 +124,11 @@ mod tests {
             wrap_angle(300.0 * rate - t.angle).to_degrees()
         };
         // Without a rate the angle trails by (1 − 0.3) / 0.3 of a frame's turn.
-        assert!((lag_after(0.0) - 7.0 / 3.0).abs() < 1e-6, "{}", lag_after(0.0));
+        assert!(
+            (lag_after(0.0) - 7.0 / 3.0).abs() < 1e-6,
+            "{}",
+            lag_after(0.0)
+        );
         assert!(lag_after(0.05).abs() < 0.1, "{}", lag_after(0.05));
         // Between readings the angle keeps turning at the rate.
         let mut t = bank_target(Array3::zeros(dim), Array3::zeros(dim));

@@ -190,7 +190,13 @@ mod tests {
         };
         let target = RotatedRect::new(48.0, 48.0, 24.0, 12.0, 0.1);
         let sampler = Sampler::new(Box::new(extractor), target.w, target.h, &window);
-        Exemplars::new(&sampler, &frame, target, 0.25, vec![-0.4, -0.2, 0.0, 0.2, 0.4])
+        Exemplars::new(
+            &sampler,
+            &frame,
+            target,
+            0.25,
+            vec![-0.4, -0.2, 0.0, 0.2, 0.4],
+        )
     }
 
     #[test]
@@ -198,7 +204,10 @@ mod tests {
         let (mut early, mut late) = (bank(), bank());
         assert!(early.spectra.iter().flatten().flatten().all(|v| *v == 0.0));
         early.build(&[0, 1, 2, 3, 4]);
-        assert!(early.source.is_none(), "the first frame is let go once all are built");
+        assert!(
+            early.source.is_none(),
+            "the first frame is let go once all are built"
+        );
         late.build(&[2, 3]);
         assert!(late.spectra[0].iter().flatten().all(|v| *v == 0.0));
         assert!(late.source.is_some());
