@@ -129,16 +129,18 @@ impl TurnGate {
         let free = self.free_frames > 0;
         self.free_frames = self.free_frames.saturating_sub(1);
         let margin = if free { 0.0 } else { r.feature_margin };
-        let rel = evidence_turn(sim, angles, evidence, margin, r.evidence_decay, &away);
-        let up = angles.iter().position(|a| a.abs() < 1e-9);
-        let reference = *self.reference.get_or_insert(up.map_or(0.0, |u| sim[u]));
-        let Some(k) = angles.iter().position(|&a| (a - rel).abs() < 1e-9) else {
-            return rel;
+        let Some(BankPick { up, win: k }) =
+            evidence_turn(sim, angles, evidence, margin, r.evidence_decay, &away)
+        else {
+            return 0.0;
         };
-        if away(rel) && sim[k] < r.min_likeness * reference {
+        let rel = angles[k];
+        let reference = *self.reference.get_or_insert(sim[up]);
+        let turning = k != up && away(rel);
+        if turning && sim[k] < r.min_likeness * reference {
             return 0.0;
         }
-        if rel.abs() > 1e-9 && away(rel) && evidence[k] > r.feature_margin {
+        if turning && evidence[k] > r.feature_margin {
             self.free_frames = r.hold_frames;
         }
         match (k.checked_sub(1), sim.get(k + 1)) {
@@ -151,9 +153,17 @@ impl TurnGate {
     }
 }
 
-/// R's turn from the bank's similarities `sim` (upright entry: relative angle 0): each rotated
+/// The bank entries of one reading ([`evidence_turn`]): the upright one and the winner (the
+/// upright one when nothing turns).
+struct BankPick {
+    up: usize,
+    win: usize,
+}
+
+/// R's reading of the bank's similarities `sim` (upright entry: relative angle 0): each rotated
 /// entry's evidence is the moving average (memory `decay`) of its lead over the upright one, and
-/// the entry with the most evidence beyond `margin` wins (0 when none has).
+/// the entry with the most evidence beyond `margin` wins (the upright one when none has). `None`
+/// without an upright entry.
 fn evidence_turn(
     sim: &[f64],
     angles: &[f64],
@@ -161,23 +171,21 @@ fn evidence_turn(
     margin: f64,
     decay: f64,
     away: &impl Fn(f64) -> bool,
-) -> f64 {
-    let Some(up) = angles.iter().position(|a| a.abs() < 1e-9) else {
-        return 0.0;
-    };
-    let mut best = (0.0, 0.0);
-    for ((&s, &a), e) in sim.iter().zip(angles).zip(evidence.iter_mut()) {
-        if a.abs() < 1e-9 {
+) -> Option<BankPick> {
+    let up = angles.iter().position(|a| a.abs() < 1e-9)?;
+    let mut best = (up, 0.0);
+    for (i, ((&s, &a), e)) in sim.iter().zip(angles).zip(evidence.iter_mut()).enumerate() {
+        if i == up {
             *e = 0.0;
             continue;
         }
         *e = updated_evidence(*e, s - sim[up], decay);
         let m = if away(a) { margin } else { 0.0 };
         if *e - m > best.1 {
-            best = (a, *e - m);
+            best = (i, *e - m);
         }
     }
-    best.0
+    Some(BankPick { up, win: best.0 })
 }
 
 /// R with the head's maps (`a.maps`): each angle's score for the candidate step (its evidence
@@ -420,11 +428,12 @@ mod tests {
         for (frames, decay, free, expected) in cases {
             let mut ev = [0.0; 3];
             for (sim, &want) in frames.iter().zip(expected) {
-                let turn = if free {
+                let pick = if free {
                     evidence_turn(sim, &angles, &mut ev, 0.05, decay, &back)
                 } else {
                     evidence_turn(sim, &angles, &mut ev, 0.05, decay, &away)
                 };
+                let turn = pick.map_or(0.0, |p| angles[p.win]);
                 assert_eq!(turn, want, "{frames:?}, memory {decay}");
                 assert_eq!(ev[1], 0.0);
             }
