@@ -162,5 +162,13 @@ fn learned_presets_allocate_nothing_per_frame_and_threads_do_not_change_results(
         p.rotation.scoring = rotrack::tracking::learned::AngleScoring::Probe;
     }
     presets.push(("probe", probe));
+    // `nano-dsr` lost on every frame, so that each update also scans a tile of the frame.
+    let mut scanning = Params::preset("nano-dsr").unwrap();
+    if let Params::Nano(p) = &mut scanning {
+        p.model_dir = Some(dir.clone());
+        p.lost.threshold = 1.0;
+        p.lost.patience = 0;
+    }
+    presets.push(("scanning", scanning));
     check(&presets);
 }

@@ -3,34 +3,8 @@
 
 mod tracking_common;
 
-use rotrack::synth::{SynthConfig, SynthSequence, generate};
 use rotrack::tracking::{Params, build};
-use tracking_common::iou;
-
-/// Two sequences on one `width × 240` background: a still 48 × 36 target at the centre, and the
-/// same target moving 20 px a frame from there (same seed, so the same background and texture).
-fn scene(width: usize) -> (SynthSequence, SynthSequence) {
-    let here = SynthConfig {
-        width,
-        height: 240,
-        target_w: 48.0,
-        target_h: 36.0,
-        amplitude_x: 0.0,
-        amplitude_y: 0.0,
-        ..SynthConfig::default()
-    };
-    let there = SynthConfig {
-        velocity_x: 20.0,
-        ..here.clone()
-    };
-    let (a, b) = (generate(&here), generate(&there));
-    assert_eq!(
-        a.background(),
-        b.background(),
-        "both sequences must share their background"
-    );
-    (a, b)
-}
+use tracking_common::{iou, vanishing_scene as scene};
 
 /// Tracks a target that vanishes for six frames and comes back 120 px away (beyond the normal
 /// search window, within the doubled one). Returns the lost flags of the absent frames and the

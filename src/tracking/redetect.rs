@@ -237,7 +237,7 @@ impl WideSearch {
 /// The centre of the `k`-th window of a whole-frame scan with windows of `extent` (frame
 /// pixels): a grid of `ceil(side / extent)` windows per side, covering the `width × height`
 /// frame row by row, then again from the first.
-fn scan_centre(width: f64, height: f64, extent: (f64, f64), k: usize) -> Point {
+pub(crate) fn scan_centre(width: f64, height: f64, extent: (f64, f64), k: usize) -> Point {
     let count = |side: f64, e: f64| (side / e.max(1.0)).ceil().max(1.0) as usize;
     let (nx, ny) = (count(width, extent.0), count(height, extent.1));
     let k = k % (nx * ny);

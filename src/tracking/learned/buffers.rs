@@ -3,6 +3,7 @@
 
 use ndarray::{Array2, Array3};
 
+use super::lost::ScanBuffers;
 use super::params::{AngleScoring, LearnedParams};
 use super::passes::Branch;
 use super::scoring::Scored;
@@ -77,6 +78,8 @@ pub(super) struct Buffers {
     pub similarity: Vec<f64>,
     /// R's probe ([`AngleScoring::Probe`]).
     pub probe: TurnProbe,
+    /// The whole-frame scan while lost.
+    pub scan: ScanBuffers,
 }
 
 impl Buffers {
@@ -128,6 +131,7 @@ impl Buffers {
             window: Array3::zeros((CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS)),
             similarity: Vec::with_capacity(bank),
             probe: TurnProbe::new(r.probe),
+            scan: ScanBuffers::new(),
         }
     }
 }

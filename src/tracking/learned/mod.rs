@@ -1,13 +1,15 @@
 //! The learned tracker: NanoTrack v2's pretrained Siamese networks ([`crate::backbone`]) with a
-//! learned template and the paper's D, S and R consistencies as options.
+//! learned template, a lost state with a whole-frame scan, and the paper's D, S and R
+//! consistencies as options.
 //!
 //! A frame is a fixed sequence of stages (`NanoTracker::track`): the crop geometry, the network
 //! passes (search crops through the backbone, the head on the bank angles in use), the head's
 //! maps decoded, R's angle pick, S's scale fusion, the decoded estimate, then D, the size update,
-//! R's turn and the template update.
+//! R's turn and the template update, and while lost one tile of the scan.
 
 mod buffers;
 mod crop;
+mod lost;
 pub mod params;
 mod passes;
 mod plan;
@@ -141,14 +143,22 @@ impl NanoTracker {
         let scale = fuse_scales(runner, p, hann, &scales, &g, win, x_scales, &mut b.scales)?;
         let tp = Instant::now();
         let est = decode(p, &g, &scale, b, angle.win);
+        let lost = est.score < p.lost.threshold;
+        t.lost_frames = if lost { t.lost_frames + 1 } else { 0 };
         update_target(t, frame, &est);
         learn(p, t, frame, &g, &heads, &angle, &est, b);
         runner.times.post += tp.elapsed();
+        if t.lost_frames > p.lost.patience {
+            let found = (crop_fill(p, t, frame), est.score);
+            if lost::scan(runner, p, hann, frame, t, &g, found, &mut b.scan)? {
+                t.lost_frames = 0;
+            }
+        }
         let region = RotatedRect::new(t.centre.x, t.centre.y, t.w, t.h, t.angle);
         Ok(Estimate {
             region,
             confidence: est.score,
-            lost: false,
+            lost: t.lost_frames > 0,
         })
     }
 }
@@ -163,22 +173,26 @@ fn network_passes(
     centre: Point,
     b: &mut Buffers,
 ) -> Result<(), TrackError> {
-    let fill = if p.fill_each_frame {
-        channel_mean(frame.view())
-    } else {
-        t.fill
-    };
     let passes = SearchPasses {
         frame,
         target: t,
         centre,
         sides: &b.sides,
         channels: p.channels,
-        fill,
+        fill: crop_fill(p, t, frame),
     };
     let features = &mut b.features[..b.sides.len()];
     let a = &mut b.angles;
     runner.search_then_heads(&passes, features, &a.branches, &mut a.outputs)
+}
+
+/// The search crops' padding: the frame's per-channel mean, or the first frame's.
+fn crop_fill(p: &LearnedParams, t: &Target, frame: &Planar) -> [f32; 3] {
+    if p.fill_each_frame {
+        channel_mean(frame.view())
+    } else {
+        t.fill
+    }
 }
 
 /// Decodes each angle's head output into its maps.
@@ -410,6 +424,7 @@ impl Tracker for NanoTracker {
             bank_angles,
             fill,
             displacement,
+            lost_frames: 0,
         });
         Ok(Estimate::initial(region))
     }

@@ -140,6 +140,31 @@ impl Default for LearnedRotationParams {
     }
 }
 
+/// When the target counts as lost, and what a whole-frame scan must find to move it (see
+/// `tracking::learned::lost`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LearnedLostParams {
+    /// Foreground probability at the estimate below which the target counts as lost (0 = never).
+    pub threshold: f64,
+    /// Frames lost in a row before the scan runs (a dip of a frame or two is not a loss: a
+    /// look-alike elsewhere would win over the target).
+    pub patience: usize,
+    /// Foreground probability a scan's peak needs to move the target (the head's probabilities
+    /// saturate: background reaches 0.99 on cluttered scenes).
+    pub detect: f64,
+}
+
+impl Default for LearnedLostParams {
+    fn default() -> Self {
+        Self {
+            threshold: 0.0,
+            patience: 3,
+            detect: 0.999,
+        }
+    }
+}
+
 /// Every parameter of the learned tracker. Defaults are NanoTrack v2's `configv2.yaml`
 /// (exemplar 127, instance 255, stride 16 and the 16×16 score map are fixed by the networks)
 /// with D, S and R off.
@@ -180,6 +205,8 @@ pub struct LearnedParams {
     pub scale: LearnedScaleParams,
     /// R: rotated template bank, rotated output.
     pub rotation: LearnedRotationParams,
+    /// The lost state and the whole-frame scan while lost.
+    pub lost: LearnedLostParams,
     /// Network states a frame's independent passes are spread over, run in parallel on rayon's
     /// pool when above 1. The estimates are the same for every value.
     pub lanes: usize,
@@ -204,6 +231,7 @@ impl Default for LearnedParams {
             },
             scale: LearnedScaleParams::default(),
             rotation: LearnedRotationParams::default(),
+            lost: LearnedLostParams::default(),
             lanes: 2,
         }
     }
@@ -213,6 +241,7 @@ impl Default for LearnedParams {
 /// OpenCV's `TrackerNano` on the same networks (RGB input, square-root window, each frame's mean
 /// as padding); `nano` is NanoTrack v2 as published (fixed template), `nano-t` adds the learned
 /// template, and `nano-d`, `nano-ds`, `nano-r`, `nano-dr`, `nano-dsr` put D, S and R on `nano-t`.
+/// The lost state is off in every preset.
 pub fn preset(name: &str) -> Option<LearnedParams> {
     let plain = LearnedParams {
         window_influence: 0.455,

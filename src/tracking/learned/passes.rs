@@ -188,7 +188,7 @@ impl Runner {
 
 /// Crops the search region (side `side` frame pixels around the target, at its angle) into the
 /// worker's buffer and runs the search backbone on it, into `out`.
-fn search_job(
+pub(super) fn search_job(
     w: &mut Worker,
     passes: &SearchPasses,
     side: f64,

@@ -41,6 +41,8 @@ pub(super) struct Target {
     /// Per-channel mean of the first frame (crop padding).
     pub fill: [f32; 3],
     pub displacement: Option<Displacement>,
+    /// Frames lost in a row (0 while tracking; see [`super::lost`]).
+    pub lost_frames: usize,
 }
 
 impl Target {
@@ -106,6 +108,7 @@ mod tests {
             angle_evidence: vec![0.0; 2],
             fill: [0.0; 3],
             displacement: None,
+            lost_frames: 0,
         }
     }
 
