@@ -305,7 +305,7 @@ mod tests {
             "window.cells",
             "colour.merge",
             "filter.lambda",
-            "lost.threshold",
+            "lost.search",
         ] {
             assert!(
                 matches!(nano.set(key, "1"), Err(ParamError::UnknownKey { .. })),
