@@ -1,5 +1,5 @@
-//! The learned tracker's lost state (an option, `lost.threshold`): a target that vanishes and
-//! comes back far from where it was is found again by the whole-frame scan, and not without it.
+//! The learned tracker's lost state: a target that vanishes and comes back far from where it was
+//! is found again by the whole-frame scan, and not without it.
 
 mod backbone_common;
 mod tracking_common;
@@ -34,7 +34,9 @@ fn far_return(threshold: f64) -> (Vec<bool>, f64) {
 #[test]
 #[ignore = "needs the NanoTrack v2 network files (ROTRACK_MODELS)"]
 fn the_scan_finds_a_target_far_from_where_it_vanished() {
-    let (lost, found) = far_return(0.97);
+    let threshold = preset("nano-dsr").expect("preset exists").lost.threshold;
+    assert!(threshold > 0.0, "the preset has a lost state");
+    let (lost, found) = far_return(threshold);
     assert!(
         lost.iter().any(|l| *l),
         "the absent target was never reported lost: {lost:?}"

@@ -2,27 +2,32 @@
 //! `lost.threshold` for more than `lost.patience` frames in a row, one more search crop a frame,
 //! the next tile of a scan over the whole frame,
 //! runs through the networks with the upright template, and its peak moves the target when it
-//! reaches `lost.detect` and beats the estimate (at most one extra backbone and head pass a lost
-//! frame).
+//! reaches `lost.detect`, beats the estimate and looks like the first frame's template (at most
+//! one extra backbone and head pass a lost frame).
 
 use ndarray::{Array2, Array3};
 
+use super::STRIDE;
 use super::params::LearnedParams;
 use super::passes::{Branch, Runner, SearchPasses, branch_job, search_job};
 use super::plan::Geometry;
+use super::rotation::{feature_similarity, search_window};
 use super::scoring::{Scored, argmax};
 use super::target::Target;
-use crate::backbone::network::{BOXES, CHANNELS, SCORE_CELLS};
+use crate::backbone::network::{BOXES, CHANNELS, SCORE_CELLS, TEMPLATE_CELLS};
 use crate::geometry::Point;
 use crate::imaging::Planar;
 use crate::tracking::TrackError;
 use crate::tracking::redetect::scan_centre;
 
-/// The scan's buffers: one search crop's features, its head outputs and their maps.
+/// The scan's buffers: one search crop's features, its head outputs and their maps, the features
+/// at the peak and their similarity with the first frame's template.
 pub(super) struct ScanBuffers {
     features: Vec<Array3<f32>>,
     outputs: Vec<Array3<f32>>,
     map: Scored,
+    window: Array3<f32>,
+    similarity: Vec<f64>,
 }
 
 impl ScanBuffers {
@@ -31,13 +36,16 @@ impl ScanBuffers {
             features: vec![Array3::zeros((CHANNELS, SCORE_CELLS, SCORE_CELLS))],
             outputs: vec![Array3::zeros(BOXES), Array3::zeros(BOXES)],
             map: Scored::zeros(),
+            window: Array3::zeros((CHANNELS, TEMPLATE_CELLS, TEMPLATE_CELLS)),
+            similarity: Vec::with_capacity(1),
         }
     }
 }
 
 /// The tile of the scan for this lost frame (side: the search crop's) searched with the upright
 /// template; the target moves to its peak when the peak's probability reaches `lost.detect` and
-/// beats `score`, the estimate's. Returns whether it moved.
+/// beats `score`, the estimate's, and the features there are like the first frame's template
+/// (cosine similarity at least `lost.likeness`). Returns whether it moved.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn scan(
     runner: &mut Runner,
@@ -85,8 +93,14 @@ pub(super) fn scan(
     if !(best >= p.lost.detect && best > score) {
         return Ok(false);
     }
-    let tile = Geometry { centre: at, ..*g };
     let (dx, dy) = (b.map.boxes[[0, r, c]] as f64, b.map.boxes[[1, r, c]] as f64);
+    search_window(&b.features[0], (dx / STRIDE, dy / STRIDE), &mut b.window);
+    let size = (g.tw / STRIDE, g.th / STRIDE);
+    feature_similarity(&t.bank[up..=up], &b.window, size, 1.0, &mut b.similarity);
+    if b.similarity.first().is_none_or(|&s| s < p.lost.likeness) {
+        return Ok(false);
+    }
+    let tile = Geometry { centre: at, ..*g };
     let found = tile.to_frame(dx, dy, g.crop_to_frame);
     if !(found.x.is_finite() && found.y.is_finite()) {
         return Ok(false);

@@ -153,6 +153,10 @@ pub struct LearnedLostParams {
     /// Foreground probability a scan's peak needs to move the target (the head's probabilities
     /// saturate: background reaches 0.99 on cluttered scenes).
     pub detect: f64,
+    /// Cosine similarity with the first frame's template that the backbone features at a scan
+    /// peak need (cells weighed towards the target): look-alikes score as high as the target in
+    /// probability but not in likeness.
+    pub likeness: f64,
 }
 
 impl Default for LearnedLostParams {
@@ -161,6 +165,7 @@ impl Default for LearnedLostParams {
             threshold: 0.0,
             patience: 3,
             detect: 0.999,
+            likeness: 0.5,
         }
     }
 }
@@ -240,8 +245,9 @@ impl Default for LearnedParams {
 /// The learned preset of that name, if it is one. Every preset uses the tracking constants of
 /// OpenCV's `TrackerNano` on the same networks (RGB input, square-root window, each frame's mean
 /// as padding); `nano` is NanoTrack v2 as published (fixed template), `nano-t` adds the learned
-/// template, and `nano-d`, `nano-ds`, `nano-r`, `nano-dr`, `nano-dsr` put D, S and R on `nano-t`.
-/// The lost state is off in every preset.
+/// template and the lost state (below a foreground probability of 0.97 for more than three frames
+/// a whole-frame scan runs), and `nano-d`, `nano-ds`, `nano-r`, `nano-dr`, `nano-dsr` put D, S and
+/// R on `nano-t`.
 pub fn preset(name: &str) -> Option<LearnedParams> {
     let plain = LearnedParams {
         window_influence: 0.455,
@@ -285,6 +291,10 @@ pub fn preset(name: &str) -> Option<LearnedParams> {
     let learned = LearnedParams {
         template_lr: 0.005,
         template_anchor: 0.5,
+        lost: LearnedLostParams {
+            threshold: 0.97,
+            ..plain.lost
+        },
         ..plain.clone()
     };
     let (dp, sp, rp) = match name {

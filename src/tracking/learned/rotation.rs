@@ -63,7 +63,7 @@ fn focus_weights(size: (f64, f64), focus: f64) -> [[f64; TEMPLATE_CELLS]; TEMPLA
 
 /// Cosine similarity of each bank template's features with `window`, the search features at the
 /// target ([`search_window`]), cells weighted by [`focus_weights`], into `sim`.
-fn feature_similarity(
+pub(super) fn feature_similarity(
     bank: &[Array3<f32>],
     window: &Array3<f32>,
     size: (f64, f64),
