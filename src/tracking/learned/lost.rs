@@ -1,9 +1,8 @@
 //! The learned tracker's lost state: once the estimate's foreground probability has been below
 //! `lost.threshold` for more than `lost.patience` frames in a row, one more search crop a frame,
-//! the next tile of a scan over the whole frame,
-//! runs through the networks with the upright template, and its peak moves the target when it
-//! reaches `lost.detect`, beats the estimate and looks like the first frame's template (at most
-//! one extra backbone and head pass a lost frame).
+//! the next tile of a scan over the whole frame, runs through the networks with the upright
+//! template, and its peak moves the target when it reaches `lost.detect`, beats the estimate and
+//! looks like the first frame's template (at most one extra backbone and head pass a lost frame).
 
 use ndarray::{Array2, Array3};
 
@@ -15,10 +14,14 @@ use super::rotation::{feature_similarity, search_window};
 use super::scoring::{Scored, argmax};
 use super::target::Target;
 use crate::backbone::network::{BOXES, CHANNELS, SCORE_CELLS, TEMPLATE_CELLS};
-use crate::geometry::Point;
 use crate::imaging::Planar;
 use crate::tracking::TrackError;
 use crate::tracking::redetect::scan_centre;
+use crate::tracking::sampling::clamp_to_frame;
+
+/// The likeness check's cell weights: a Gaussian of σ one half side about the target (as R's
+/// feature reading in the presets, `rotation.feature_focus`).
+const LIKENESS_FOCUS: f64 = 1.0;
 
 /// The scan's buffers: one search crop's features, its head outputs and their maps, the features
 /// at the peak and their similarity with the first frame's template.
@@ -76,11 +79,7 @@ pub(super) fn scan(
     runner.on_lanes(passes.sides, &mut b.features, |wk, &side, out| {
         search_job(wk, &passes, side, out)
     })?;
-    let up = t
-        .bank_angles
-        .iter()
-        .position(|a| a.abs() < 1e-9)
-        .unwrap_or(0);
+    let up = t.upright();
     let branches = [Branch::Classes, Branch::Boxes];
     let (z, x) = (t.template(up), &b.features[0]);
     runner.on_lanes(&branches, &mut b.outputs, |wk, &branch, out| {
@@ -96,7 +95,8 @@ pub(super) fn scan(
     let (dx, dy) = (b.map.boxes[[0, r, c]] as f64, b.map.boxes[[1, r, c]] as f64);
     search_window(&b.features[0], (dx / STRIDE, dy / STRIDE), &mut b.window);
     let size = (g.tw / STRIDE, g.th / STRIDE);
-    feature_similarity(&t.bank[up..=up], &b.window, size, 1.0, &mut b.similarity);
+    let (bank, window) = (&t.bank[up..=up], &b.window);
+    feature_similarity(bank, window, size, LIKENESS_FOCUS, &mut b.similarity);
     if b.similarity.first().is_none_or(|&s| s < p.lost.likeness) {
         return Ok(false);
     }
@@ -105,10 +105,7 @@ pub(super) fn scan(
     if !(found.x.is_finite() && found.y.is_finite()) {
         return Ok(false);
     }
-    t.centre = Point::new(
-        found.x.clamp(0.0, (w as f64 - 1.0).max(0.0)),
-        found.y.clamp(0.0, (h as f64 - 1.0).max(0.0)),
-    );
+    t.centre = clamp_to_frame(found, frame);
     if let Some(d) = t.displacement.as_mut() {
         d.reset(t.centre);
     }

@@ -149,8 +149,8 @@ impl NanoTracker {
         learn(p, t, frame, &g, &heads, &angle, &est, b);
         runner.times.post += tp.elapsed();
         if t.lost_frames > p.lost.patience {
-            let found = (crop_fill(p, t, frame), est.score);
-            if lost::scan(runner, p, hann, frame, t, &g, found, &mut b.scan)? {
+            let estimate = (crop_fill(p, t, frame), est.score);
+            if lost::scan(runner, p, hann, frame, t, &g, estimate, &mut b.scan)? {
                 t.lost_frames = 0;
             }
         }

@@ -57,6 +57,14 @@ impl Target {
         self.turn_rate += gain * correction;
     }
 
+    /// The bank's upright entry (the first one when none is upright).
+    pub fn upright(&self) -> usize {
+        self.bank_angles
+            .iter()
+            .position(|a| a.abs() < 1e-9)
+            .unwrap_or(0)
+    }
+
     /// The template the head runs with for bank entry `a` (the upright one is [`Target::z`]).
     pub fn template(&self, a: usize) -> &Array3<f32> {
         if self.bank_angles[a].abs() < 1e-9 {
@@ -76,8 +84,7 @@ impl Target {
         let (lr, anchor) = (lr.clamp(0.0, 1.0) as f32, anchor.clamp(0.0, 1.0) as f32);
         self.z_average
             .zip_mut_with(window, |m, &w| *m = (1.0 - lr) * *m + lr * w);
-        let up = self.bank_angles.iter().position(|a| a.abs() < 1e-9);
-        let z0 = &self.bank[up.unwrap_or(0)];
+        let z0 = &self.bank[self.upright()];
         ndarray::Zip::from(&mut self.z)
             .and(z0)
             .and(&self.z_average)
